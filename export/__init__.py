@@ -1,0 +1,1 @@
+"""ngif_export: turns a trained checkpoint into one ONNX graph (folder export/, import name ngif_export)."""

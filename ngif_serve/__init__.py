@@ -1,0 +1,8 @@
+"""ngif_serve: the inference server (onnxruntime, no torch)."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("ngif")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+unknown"

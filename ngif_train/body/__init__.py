@@ -1,0 +1,1 @@
+"""Bodies and their kinematics: the SMPL skeleton, forward kinematics, skinning, body models."""

@@ -1,0 +1,106 @@
+"""The SMPL skeleton: joint names, kinematic tree, shape-dependent rest joints and forward kinematics.
+
+Conventions (docs/conventions.md): 24 joints in SMPL order, pose = 72 axis-angle values in radians
+(root orientation first, about the root joint), betas = 10, translation = 3, metres, y up.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ngif_train.body.rotations import axis_angle_to_matrix
+
+JOINT_NAMES: tuple[str, ...] = (
+    "pelvis",
+    "left_hip",
+    "right_hip",
+    "spine1",
+    "left_knee",
+    "right_knee",
+    "spine2",
+    "left_ankle",
+    "right_ankle",
+    "spine3",
+    "left_foot",
+    "right_foot",
+    "neck",
+    "left_collar",
+    "right_collar",
+    "head",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_hand",
+    "right_hand",
+)
+PARENTS: tuple[int, ...] = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
+NUM_JOINTS = 24
+NUM_BETAS = 10
+POSE_DIM = 3 * NUM_JOINTS
+
+
+@dataclass(frozen=True)
+class SkeletonData:
+    """Shape-dependent rest joints J(β) = rest_joints + joint_dirs @ β, with the SMPL tree."""
+
+    rest_joints: np.ndarray  # (24, 3) metres, at β = 0, canonical (zero) pose
+    joint_dirs: np.ndarray  # (24, 3, 10) metres per unit β
+    parents: tuple[int, ...] = PARENTS
+
+    def __post_init__(self) -> None:
+        if self.rest_joints.shape != (NUM_JOINTS, 3):
+            raise ValueError(f"rest_joints must be (24, 3), got {self.rest_joints.shape}")
+        if self.joint_dirs.shape != (NUM_JOINTS, 3, NUM_BETAS):
+            raise ValueError(f"joint_dirs must be (24, 3, 10), got {self.joint_dirs.shape}")
+
+
+class Skeleton(torch.nn.Module):
+    """Forward kinematics of the SMPL tree for batched (pose, betas, transl).
+
+    Returns posed joints and the relative transforms Bᵢ = Gᵢ(θ)·Gᵢ(0)⁻¹ (world transform of joint i
+    with its rest position removed), so that a canonical point x skinned to joint i lands at Bᵢ x.
+    """
+
+    def __init__(self, data: SkeletonData, dtype: torch.dtype = torch.float32) -> None:
+        super().__init__()
+        self.parents = tuple(int(p) for p in data.parents)
+        self.register_buffer("rest_joints", torch.as_tensor(data.rest_joints, dtype=dtype))
+        self.register_buffer("joint_dirs", torch.as_tensor(data.joint_dirs, dtype=dtype))
+
+    def joints_rest(self, betas: torch.Tensor) -> torch.Tensor:
+        """Canonical joint positions (B, 24, 3) for betas (B, 10)."""
+        return self.rest_joints + torch.einsum("jck,bk->bjc", self.joint_dirs, betas)
+
+    def forward(
+        self, pose: torch.Tensor, betas: torch.Tensor, transl: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """pose (B, 72), betas (B, 10), transl (B, 3) → posed joints (B, 24, 3), B_rel (B, 24, 4, 4)."""
+        batch = pose.shape[0]
+        rot = axis_angle_to_matrix(pose.reshape(batch, NUM_JOINTS, 3))
+        rest = self.joints_rest(betas)
+        world_rot: list[torch.Tensor] = []
+        world_pos: list[torch.Tensor] = []
+        for j, parent in enumerate(self.parents):
+            if parent < 0:
+                world_rot.append(rot[:, j])
+                world_pos.append(rest[:, j] + transl)
+            else:
+                offset = (rest[:, j] - rest[:, parent])[..., None]
+                world_rot.append(world_rot[parent] @ rot[:, j])
+                world_pos.append(world_pos[parent] + (world_rot[parent] @ offset)[..., 0])
+        rots = torch.stack(world_rot, 1)
+        joints = torch.stack(world_pos, 1)
+        trans = joints - (rots @ rest[..., None])[..., 0]
+        return joints, affine(rots, trans)
+
+
+def affine(rotation: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
+    """Stack (..., 3, 3) and (..., 3) into homogeneous (..., 4, 4) transforms."""
+    top = torch.cat([rotation, translation[..., None]], -1)
+    bottom = torch.zeros_like(top[..., :1, :])
+    bottom[..., 0, 3] = 1.0
+    return torch.cat([top, bottom], -2)
