@@ -1,0 +1,158 @@
+"""`ngif-data`: build a synthetic subject, prepare training samples, convert datasets, render PNGs."""
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ngif_train.cli_errors import run_cli
+from ngif_train.synth.motions import MOTIONS, TEST_MOTIONS
+
+DEFAULT_FRAMES = 24
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ngif-data", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def synth_args(s: argparse.ArgumentParser) -> None:
+        s.add_argument("--out", type=Path, required=True, help="subject directory to write (or complete)")
+        s.add_argument(
+            "--motions",
+            nargs="+",
+            choices=sorted(MOTIONS),
+            metavar="NAME",
+            help=f"library motions to include (default: all {len(MOTIONS)}; "
+            f"held out for testing: {', '.join(TEST_MOTIONS)})",
+        )
+        s.add_argument(
+            "--frames",
+            type=int,
+            default=DEFAULT_FRAMES,
+            help=f"frames per motion cycle (default {DEFAULT_FRAMES})",
+        )
+        s.add_argument(
+            "--poses",
+            type=Path,
+            metavar="FILE.npz",
+            help="take poses from a file instead: poses (N,72), optional trans (N,3), betas; "
+            "AMASS names accepted; the sequence becomes the held-out motion named after the file",
+        )
+        s.add_argument(
+            "--garment",
+            choices=("dress", "none"),
+            default="dress",
+            help="what the subject wears ('none': the body alone; default dress)",
+        )
+        s.add_argument(
+            "--betas", type=float, nargs=10, metavar="B", help="body shape (10 values; default zeros)"
+        )
+        s.add_argument("--seed", type=int, default=0, help="garment seed (fold phase; default 0)")
+
+    def worker_args(s: argparse.ArgumentParser) -> None:
+        s.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+        s.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    s = sub.add_parser("synth", help="write a synthetic clothed subject (scans + SMPL parameters)")
+    synth_args(s)
+    worker_args(s)
+
+    s = sub.add_parser("prepare", help="write training samples for every frame of a subject")
+    s.add_argument("subject", type=Path, help="subject directory (docs/data.md)")
+    s.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    worker_args(s)
+
+    s = sub.add_parser("build", help="synth then prepare: the default training set in one step")
+    synth_args(s)
+    worker_args(s)
+
+    s = sub.add_parser("render", help="render frames of a subject or mesh files to one PNG (front and side)")
+    s.add_argument("--subject", type=Path, help="subject directory whose scans to render")
+    s.add_argument("--frames", nargs="+", default=[], metavar="ID", help="frame ids of --subject to render")
+    s.add_argument("--mesh", nargs="+", type=Path, default=[], metavar="FILE", help="mesh files to render")
+    s.add_argument("--views", nargs="+", default=["front", "side"], help="views (default: front side)")
+    s.add_argument("--out", type=Path, required=True, help="PNG file to write")
+
+    s = sub.add_parser("convert-clothseq", help="convert one ClothSeq style directory to a subject")
+    s.add_argument("style_dir", type=Path, help="{Style}/ with scans/*.obj and smpl_registrations.npz")
+    s.add_argument("--out", type=Path, required=True, help="subject directory to write")
+    s.add_argument("--smpl-model", type=Path, help="SMPL model file (.npz/.pkl) for the exact body")
+    s.add_argument(
+        "--test-fraction", type=float, default=0.2, help="held-out tail of the sequence (default 0.2)"
+    )
+    return p
+
+
+def _synth(args: argparse.Namespace) -> None:
+    from ngif_train.synth.subject import synthesize_subject
+
+    if args.frames < 1:
+        raise ValueError("--frames must be at least 1")
+    r = synthesize_subject(
+        args.out,
+        motions=tuple(args.motions) if args.motions else None,
+        frames_per_motion=args.frames,
+        garment=args.garment,
+        betas=np.asarray(args.betas) if args.betas else None,
+        poses_file=args.poses,
+        seed=args.seed,
+        workers=args.workers,
+        progress=not args.quiet,
+    )
+    print(f"synth: {args.out}: {r.frames} frames, {r.written} written, {r.seconds:.1f} s")
+
+
+def _prepare(subject: Path, seed: int, workers: int, quiet: bool) -> None:
+    from ngif_train.data.prepare import prepare_subject
+
+    r = prepare_subject(subject, seed=seed, workers=workers, progress=not quiet)
+    print(
+        f"prepare: {subject}: {r.frames} frames, {r.written} written, "
+        f"{r.samples_per_frame} samples per frame, "
+        f"{r.seconds:.1f} s"
+    )
+
+
+def _render(args: argparse.Namespace) -> None:
+    from ngif_train.data.layout import SubjectDir, read_mesh
+    from ngif_train.viz.render import render_views
+
+    meshes, titles = [], []
+    if args.frames and not args.subject:
+        raise ValueError("--frames needs --subject")
+    for frame in args.frames:
+        meshes.append(SubjectDir(args.subject).read_scan(frame))
+        titles.append(frame)
+    for path in args.mesh:
+        meshes.append(read_mesh(path))
+        titles.append(path.name)
+    if not meshes:
+        raise ValueError("nothing to render: give --subject with --frames, or --mesh")
+    render_views(meshes, args.out, views=tuple(args.views), titles=titles)
+    print(f"render: wrote {args.out}")
+
+
+def _main() -> None:
+    args = _parser().parse_args()
+    if args.command == "synth":
+        _synth(args)
+    elif args.command == "prepare":
+        _prepare(args.subject, args.seed, args.workers, args.quiet)
+    elif args.command == "build":
+        _synth(args)
+        _prepare(args.out, 0, args.workers, args.quiet)
+    elif args.command == "render":
+        _render(args)
+    elif args.command == "convert-clothseq":
+        from ngif_train.data.convert import convert_clothseq
+
+        s = convert_clothseq(
+            args.style_dir, args.out, smpl_model=args.smpl_model, test_fraction=args.test_fraction
+        )
+        print(f"convert-clothseq: wrote {s.root}")
+
+
+def main() -> None:
+    """Console entry point."""
+    sys.exit(run_cli("ngif-data", _main))
