@@ -1,0 +1,1 @@
+"""evaluation: mesh metrics against ground truth and their tables."""
