@@ -86,6 +86,11 @@ def test_atomic_path_leaves_nothing_on_failure(tmp_path: Path) -> None:
     assert [p.name for p in tmp_path.iterdir()] == ["out.npz"]
 
 
+def _finished(root: Path) -> list[Path]:
+    """Sample files under their final names (temporary files start with a dot)."""
+    return [p for p in (root / "samples").glob("*.npz") if not p.name.startswith(".")]
+
+
 @pytest.mark.slow
 def test_kill_during_prepare_corrupts_nothing_and_rerun_completes(tiny_subject: Path, tmp_path: Path) -> None:
     root = tmp_path / "killed"
@@ -99,15 +104,15 @@ def test_kill_during_prepare_corrupts_nothing_and_rerun_completes(tiny_subject: 
         stderr=subprocess.DEVNULL,
     )
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not any((root / "samples").glob("*.npz")):
+    while time.monotonic() < deadline and not _finished(root):
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    for path in (root / "samples").glob("*.npz"):
-        FrameSamples.load(path)  # every file that exists is whole
+    for path in _finished(root):
+        FrameSamples.load(path)  # every file under a final name is whole
     r = _cli("prepare", str(root), "--quiet")
     assert r.returncode == 0, r.stderr
-    assert len(list((root / "samples").glob("*.npz"))) == len(SubjectDir(root).frames())
+    assert len(_finished(root)) == len(SubjectDir(root).frames())
     assert not [p for p in (root / "samples").iterdir() if p.name.startswith(".")]
 
 
