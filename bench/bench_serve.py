@@ -1,0 +1,133 @@
+"""Benchmark ngif-serve end to end over loopback HTTP.
+
+Prints, in one run: a fixed GEMM yardstick (to compare machines); p50/p95 latency of
+``POST /animate`` at 128³ and 256³ with the per-stage breakdown from ``Server-Timing``; network
+queries against dense grids; throughput at client concurrency 1, 2 and 4.
+
+    python bench/bench_serve.py                      # the fake model (tests/serve/fake_model.py)
+    python bench/bench_serve.py --fake-mlp-width 256 # fake with ≈1 MFLOP/point of MLP per branch
+    python bench/bench_serve.py --model ngif_serve/models/default.onnx
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import statistics
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "serve"))
+from fake_model import POSES, write_fake_model
+from serve_helpers import ServerProcess, animate
+
+STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
+
+
+def gemm_yardstick(n: int = 2048, repeats: int = 5) -> tuple[float, float]:
+    """Best time of an n×n float32 matrix product, and its GFLOP/s."""
+    rng = np.random.default_rng(0)
+    a, b = rng.standard_normal((n, n), np.float32), rng.standard_normal((n, n), np.float32)
+    a @ b
+    best = min(_timed(lambda: a @ b) for _ in range(repeats))
+    return best, 2 * n**3 / best / 1e9
+
+
+def _timed(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def percentile(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q))
+
+
+def latency(port: int, resolution: int, repeats: int) -> None:
+    poses = list(POSES.values())
+    stages: dict[str, list[float]] = {s: [] for s in STAGES}
+    grid = dense = 0
+    for i in range(repeats):
+        reply = animate(port, poses[i % len(poses)], resolution=resolution)
+        assert reply.status == 200, reply.body[:300]
+        for name, ms in re.findall(r"(\w+);dur=([\d.]+)", reply.headers["server-timing"]):
+            stages[name].append(float(ms))
+        grid, dense = int(reply.headers["x-ngif-queries-grid"]), int(reply.headers["x-ngif-queries-dense"])
+        normals = int(reply.headers["x-ngif-queries-normals"])
+    total = stages["total"]
+    print(f"\n{resolution}³  ({repeats} requests, poses cycled)")
+    print(f"  latency  p50 {percentile(total, 50):8.1f} ms   p95 {percentile(total, 95):8.1f} ms")
+    print("  stages (p50 ms): " + "  ".join(f"{s} {statistics.median(stages[s]):.1f}" for s in STAGES[:-1]))
+    cube = (resolution + 1) ** 3
+    print(
+        f"  queries (last): grid {grid:,} + normals {normals:,}; dense tight box {dense:,} "
+        f"({dense / grid:.1f}×), dense {resolution}³ cube {cube:,} ({cube / grid:.1f}×)"
+    )
+
+
+def throughput(port: int, resolution: int, requests: int) -> None:
+    print(f"\nthroughput at {resolution}³ ({requests} requests per level)")
+    poses = list(POSES.values())
+    for concurrency in (1, 2, 4):
+        start = time.perf_counter()
+        with ThreadPoolExecutor(concurrency) as pool:
+            codes = list(
+                pool.map(
+                    lambda i: animate(port, poses[i % len(poses)], resolution=resolution).status,
+                    range(requests),
+                )
+            )
+        wall = time.perf_counter() - start
+        print(f"  concurrency {concurrency}: {requests / wall:6.2f} req/s  (statuses {sorted(set(codes))})")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--model", type=Path, help="ONNX model (default: build the fake model)")
+    p.add_argument("--fake-mlp-width", type=int, default=0, help="fake model: MLP width per branch (0: none)")
+    p.add_argument("--fake-mlp-layers", type=int, default=8, help="fake model: MLP layers per branch")
+    p.add_argument("--repeats", type=int, default=8, help="requests per resolution for p50/p95")
+    p.add_argument("--throughput-requests", type=int, default=8, help="requests per concurrency level")
+    p.add_argument("--throughput-resolution", type=int, default=128)
+    p.add_argument("--max-inflight", default="1", help="server --max-inflight")
+    p.add_argument("--threads", default=None, help="server --threads (default: the server's)")
+    args = p.parse_args()
+
+    seconds, gflops = gemm_yardstick()
+    print(f"GEMM yardstick: 2048³ float32 matmul (numpy) best {seconds * 1e3:.1f} ms = {gflops:.1f} GFLOP/s")
+    with tempfile.TemporaryDirectory() as tmp:
+        model = args.model
+        if model is None:
+            model = write_fake_model(
+                Path(tmp) / "fake.onnx", mlp_width=args.fake_mlp_width, mlp_layers=args.fake_mlp_layers
+            )
+            w, n = args.fake_mlp_width, args.fake_mlp_layers
+            mflop = 2 * (3 * w + (n - 1) * w * w + w) / 1e6 if w else 0.0
+            print(
+                f"model: fake (capsules{f' + MLP {w}×{n}, ≈{mflop:.2f} MFLOP/point per branch' if w else ''})"
+            )
+        else:
+            print(f"model: {model}")
+        server_args = ["--model", str(model), "--max-inflight", args.max_inflight, "--max-queue", "16"]
+        if args.threads:
+            server_args += ["--threads", args.threads]
+        srv = ServerProcess(Path(tmp), *server_args)
+        try:
+            print(
+                f"server: --max-inflight {args.max_inflight}"
+                + (f" --threads {args.threads}" if args.threads else "")
+            )
+            for resolution in (128, 256):
+                latency(srv.port, resolution, args.repeats)
+            throughput(srv.port, args.throughput_resolution, args.throughput_requests)
+        finally:
+            srv.stop()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""``POST /animate``: JSON pose in, GLB out."""
+
+from __future__ import annotations
+
+import asyncio
+import contextvars
+import time
+from functools import partial
+
+from fastapi import APIRouter, Request, Response
+from pydantic import ValidationError
+
+from ngif_serve.admission import OverloadedError
+from ngif_serve.errors import ApiError, invalid_body
+from ngif_serve.glb import MEDIA_TYPE
+from ngif_serve.meshing import EmptySurfaceError
+from ngif_serve.pipeline import Animation, animate
+from ngif_serve.runtime import Body
+from ngif_serve.schemas import AnimateRequest
+from ngif_serve.state import ServerState
+from ngif_serve.timing import Deadline, DeadlineExceededError, StageTimer
+
+router = APIRouter()
+
+_ERRORS = {
+    400: "Body is not JSON.",
+    413: "Body larger than --max-body-bytes.",
+    422: "Invalid values (code `invalid_request`), resolution above the cap (`resolution_too_high`), "
+    "or no surface for this pose (`empty_surface`).",
+    503: "Model not ready (`not_ready`) or all slots and the queue busy (`overloaded`); see `Retry-After`.",
+    504: "Past --deadline-s (`deadline_exceeded`), queued or running.",
+}
+_ERROR_SCHEMA = {
+    "application/json": {"schema": {"type": "object", "properties": {"error": {"type": "object"}}}}
+}
+_OPENAPI = {
+    "requestBody": {
+        "required": True,
+        "content": {"application/json": {"schema": AnimateRequest.model_json_schema()}},
+    },
+    "responses": {
+        "200": {
+            "description": "The posed mesh.",
+            "content": {MEDIA_TYPE: {"schema": {"type": "string", "format": "binary"}}},
+        },
+        **{str(code): {"description": text, "content": _ERROR_SCHEMA} for code, text in _ERRORS.items()},
+    },
+}
+
+
+async def _read_body(request: Request, limit: int) -> bytes:
+    declared = request.headers.get("content-length", "")
+    if declared.isdigit() and int(declared) > limit:
+        raise ApiError(413, "body_too_large", f"request body over {limit} bytes")
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > limit:
+            raise ApiError(413, "body_too_large", f"request body over {limit} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
+def _parse(body: bytes, max_resolution: int) -> AnimateRequest:
+    try:
+        req = AnimateRequest.model_validate_json(body)
+    except ValidationError as exc:
+        raise invalid_body(exc) from None
+    if req.resolution > max_resolution:
+        detail = [
+            {
+                "loc": "resolution",
+                "type": "less_than_equal",
+                "msg": f"this server allows at most {max_resolution}",
+            }
+        ]
+        raise ApiError(422, "resolution_too_high", "resolution above the server's cap", detail)
+    return req
+
+
+def _headers(result: Animation, timer: StageTimer) -> dict[str, str]:
+    return {
+        "Server-Timing": timer.server_timing(),
+        "X-Ngif-Queries": str(result.grid_queries + result.normal_queries),
+        "X-Ngif-Queries-Grid": str(result.grid_queries),
+        "X-Ngif-Queries-Normals": str(result.normal_queries),
+        "X-Ngif-Queries-Dense": str(result.dense_queries),
+        "X-Ngif-Vertices": str(len(result.mesh.vertices)),
+        "X-Ngif-Faces": str(len(result.mesh.faces)),
+    }
+
+
+async def _run(state: ServerState, req: AnimateRequest, deadline: Deadline, timer: StageTimer) -> Animation:
+    assert state.runtime is not None
+    body = Body.of(req.pose, req.padded_betas(), req.transl)
+    work = partial(
+        animate,
+        state.runtime,
+        body,
+        req.resolution,
+        req.normals,
+        deadline,
+        timer,
+        state.settings.band_lipschitz,
+    )
+    context = contextvars.copy_context()  # keeps the request id in the worker's log lines
+    return await asyncio.get_running_loop().run_in_executor(state.executor, context.run, work)
+
+
+@router.post("/animate", openapi_extra=_OPENAPI, response_class=Response)
+async def animate_endpoint(request: Request) -> Response:
+    """Animate the model for a pose and return the mesh as GLB."""
+    state: ServerState = request.app.state.ngif
+    settings = state.settings
+    req = _parse(await _read_body(request, settings.max_body_bytes), settings.max_resolution)
+    retry = {"Retry-After": str(settings.retry_after_s)}
+    if not state.ready:
+        raise ApiError(503, "not_ready", state.reason(), headers=retry)
+    start = time.perf_counter()
+    deadline = Deadline(settings.deadline_s)
+    timer = StageTimer()
+    try:
+        async with state.admission.slot(deadline.remaining()):
+            timer.add("queue", time.perf_counter() - start)
+            result = await _run(state, req, deadline, timer)
+    except OverloadedError as exc:
+        raise ApiError(503, "overloaded", f"server busy: {exc}", headers=retry) from None
+    except DeadlineExceededError as exc:
+        raise ApiError(504, "deadline_exceeded", f"{exc} ({settings.deadline_s:g} s)") from None
+    except EmptySurfaceError as exc:
+        raise ApiError(422, "empty_surface", f"no surface for this pose: {exc}") from None
+    timer.add("total", time.perf_counter() - start)
+    state.metrics.observe_animation(timer.seconds, result.grid_queries, result.normal_queries)
+    return Response(result.glb, media_type=MEDIA_TYPE, headers=_headers(result, timer))

@@ -1,0 +1,71 @@
+"""Operations endpoints (KServe v2 style): liveness, readiness, model metadata, Prometheus metrics."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Request, Response
+from fastapi.responses import JSONResponse
+
+from ngif_serve.errors import ApiError
+from ngif_serve.metrics import CONTENT_TYPE
+from ngif_serve.model_file import INPUTS, OUTPUTS
+from ngif_serve.state import ServerState
+
+router = APIRouter()
+MODEL_NAME = "ngif"
+
+
+def _tensors(spec: dict[str, list]) -> list[dict[str, Any]]:
+    return [
+        {"name": n, "datatype": "FP32", "shape": [d if isinstance(d, int) else -1 for d in dims]}
+        for n, dims in spec.items()
+    ]
+
+
+@router.get("/v2/health/live")
+async def live() -> dict[str, bool]:
+    """200 while the process serves HTTP."""
+    return {"live": True}
+
+
+@router.get(
+    "/v2/health/ready", responses={503: {"description": "Model not loaded, warming up, or draining."}}
+)
+async def ready(request: Request) -> JSONResponse:
+    """200 once the model is loaded and warmed up; 503 before that, on a broken model and while draining."""
+    state: ServerState = request.app.state.ngif
+    if state.ready:
+        return JSONResponse({"ready": True})
+    return JSONResponse({"ready": False, "reason": state.reason()}, status_code=503)
+
+
+@router.get(
+    "/v2/models/{name}",
+    responses={404: {"description": "Unknown model."}, 503: {"description": "Not loaded."}},
+)
+async def model_metadata(name: str, request: Request) -> dict[str, Any]:
+    """Model metadata: tensors, version and the ``ngif.*`` properties of the ONNX file."""
+    state: ServerState = request.app.state.ngif
+    if name != MODEL_NAME:
+        raise ApiError(404, "not_found", f"no model named {name!r} (this server serves {MODEL_NAME!r})")
+    if state.runtime is None:
+        raise ApiError(
+            503, "not_ready", state.reason(), headers={"Retry-After": str(state.settings.retry_after_s)}
+        )
+    info = state.runtime.info
+    return {
+        "name": MODEL_NAME,
+        "versions": [info.version],
+        "platform": "onnxruntime_onnx",
+        "inputs": _tensors(INPUTS),
+        "outputs": _tensors(OUTPUTS),
+        "parameters": {"file": info.path, "file_sha256": info.file_sha256, "metadata": info.metadata},
+    }
+
+
+@router.get("/metrics", response_class=Response)
+async def metrics(request: Request) -> Response:
+    """Prometheus text exposition."""
+    state: ServerState = request.app.state.ngif
+    return Response(state.metrics.render(), media_type=CONTENT_TYPE)

@@ -1,0 +1,169 @@
+"""Coarse-to-fine narrow-band sampling of the SDF on a ``GridPlan``.
+
+Level 0 evaluates every node at the coarse stride. A cell is refined when its corners change
+sign or any corner lies within the band ``|sdf| < L·diag/2`` (``L`` the assumed bound on the
+gradient norm: for ``|∇f| ≤ L`` a cell that holds surface always passes). Before its nodes are
+evaluated, a child cell is culled when some parent corner is farther from the surface than ``L``
+times its farthest distance to the child allows. The coarse active set is dilated by one cell.
+At the finest level children are culled with the tighter ``fine_lipschitz`` (1: exact for a
+true SDF), then the set is closed over the surface: any cell face with a sign change brings in
+the cell beyond it, until none is missing, so each surface component found is found whole. Those
+cells go to marching cubes; every node of them is evaluated, and no other.
+``lipschitz=0, fine_lipschitz=0, close=False`` is the sign-change-only rule (misses thin parts).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ngif_serve.grid import GridPlan
+
+SdfFn = Callable[[np.ndarray], np.ndarray]  # float32 [M,3] world points → float32 [M]
+CORNERS = np.array([(i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=np.int64)
+
+
+@dataclass
+class SampledField:
+    """Node values (NaN where not evaluated) and the cells to mesh, as scikit-image's marching cubes
+    reads its mask: True at each cell's far corner (origin + (1, 1, 1))."""
+
+    values: np.ndarray
+    cell_mask: np.ndarray
+    queries_per_level: list[int] = field(default_factory=list)
+
+    @property
+    def queries(self) -> int:
+        return sum(self.queries_per_level)
+
+
+class _Sampler:
+    """Evaluates nodes once each, caching values in a node-shaped array."""
+
+    def __init__(self, plan: GridPlan, sdf: SdfFn) -> None:
+        self.plan = plan
+        self.sdf = sdf
+        self.values = np.full(plan.node_shape, np.nan, dtype=np.float32)
+        self.flat = self.values.reshape(-1)
+        self.pending = np.zeros(self.flat.shape, dtype=bool)  # scratch: nodes to evaluate
+        _, ny, nz = plan.node_shape
+        self.steps = np.array([ny * nz, nz, 1], dtype=np.int64)  # linear index of a node = index @ steps
+        self.queries_per_level: list[int] = []
+
+    def begin_level(self) -> None:
+        self.queries_per_level.append(0)
+
+    def corners(self, cells: np.ndarray, stride: int, evaluate: bool = True) -> np.ndarray:
+        """The 8 corner values [M,8] of cells [M,3] (in stride units), evaluating missing nodes."""
+        lin = ((cells * stride) @ self.steps)[:, None] + (CORNERS * stride) @ self.steps
+        lin = lin.reshape(-1)
+        if evaluate:
+            self.pending[lin[np.isnan(self.flat[lin])]] = True
+            todo = np.flatnonzero(self.pending)
+            self.pending[todo] = False
+            if todo.size:
+                index = np.stack(np.unravel_index(todo, self.plan.node_shape), axis=-1)
+                self.flat[todo] = self.sdf(self.plan.points(index))
+            self.queries_per_level[-1] += int(todo.size)
+        return self.flat[lin].reshape(-1, 8)
+
+
+def _needs_refinement(corners: np.ndarray, half_band: float) -> np.ndarray:
+    crosses = (corners.min(axis=1) <= 0) & (corners.max(axis=1) >= 0)
+    return crosses | (np.abs(corners).min(axis=1) < half_band)
+
+
+def _child_reach() -> np.ndarray:
+    """[8,8]: farthest distance (in child cells) from parent corner ``c`` to a point of octant ``o``."""
+    per_axis = np.where(CORNERS[:, None, :] == CORNERS[None, :, :], 1.0, 2.0)  # [o, c, axis]
+    return np.sqrt((per_axis**2).sum(axis=-1))
+
+
+CHILD_REACH = _child_reach()
+
+
+def _dilate(cells: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """Cells [M,3] plus their 26 neighbours, inside ``shape``."""
+    grid = np.zeros(tuple(n + 2 for n in shape), dtype=bool)
+    for offset in np.ndindex(3, 3, 3):
+        grid[tuple((cells + np.array(offset)).T)] = True
+    return np.argwhere(grid[1:-1, 1:-1, 1:-1])
+
+
+def _face_corners() -> list[tuple[int, int, list[int]]]:
+    """(axis, ±1, indices into CORNERS) for each of a cell's 6 faces."""
+    return [
+        (axis, 2 * side - 1, [i for i, c in enumerate(CORNERS) if c[axis] == side])
+        for axis in range(3)
+        for side in (0, 1)
+    ]
+
+
+FACES = _face_corners()
+
+
+def _close_surface(sampler: _Sampler, cells: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Grow finest-level ``cells`` until every face with a sign change has both its cells.
+
+    Marching-cubes surfaces are connected across shared faces, so this adds every crossing cell
+    of each surface component that already has a cell in the set, whatever the field's gradient.
+    """
+    shape = sampler.plan.cells
+    member = np.zeros(shape, dtype=bool)
+    member[tuple(cells.T)] = True
+    found = [cells]
+    while len(cells):
+        grown = []
+        for axis, step, face in FACES:
+            values = corners[:, face]
+            beyond = cells[(values.min(axis=1) <= 0) & (values.max(axis=1) >= 0)]
+            beyond[:, axis] += step
+            grown.append(beyond[(beyond[:, axis] >= 0) & (beyond[:, axis] < shape[axis])])
+        lin = np.unique(np.ravel_multi_index(np.concatenate(grown).T, shape))
+        cells = np.stack(np.unravel_index(lin[~member.reshape(-1)[lin]], shape), axis=-1)
+        member[tuple(cells.T)] = True
+        corners = sampler.corners(cells, 1)
+        found.append(cells)
+    return np.concatenate(found)
+
+
+def sample_sdf(
+    plan: GridPlan, sdf: SdfFn, lipschitz: float = 2.0, fine_lipschitz: float = 1.0, close: bool = True
+) -> SampledField:
+    """Sample ``sdf`` at every node of every cell the surface may cross (see module docstring)."""
+    sampler = _Sampler(plan, sdf)
+    sampler.begin_level()
+    stride = plan.coarse_stride
+    shape = tuple(n // stride for n in plan.cells)
+    cells = np.argwhere(np.ones(shape, dtype=bool))
+    corners = sampler.corners(cells, stride)
+    if stride > 1:
+        cells = _dilate(cells[_needs_refinement(corners, lipschitz * _diag(plan, stride) / 2)], shape)
+        corners = sampler.corners(cells, stride, evaluate=False)
+    while stride > 1:
+        stride //= 2
+        sampler.begin_level()
+        children = (2 * cells[:, None, :] + CORNERS[None]).reshape(-1, 3)
+        bound = fine_lipschitz if stride == 1 else lipschitz
+        if bound > 0:
+            # Octant o of a parent can hold surface only if every parent corner c is within
+            # L · (farthest distance from c to the octant) of it.
+            reach = bound * stride * plan.voxel * CHILD_REACH  # [o, c]
+            keep = (np.abs(corners)[:, None, :] <= reach[None]).all(axis=-1)  # [M, o]
+            children = children[keep.reshape(-1)]
+        corners = sampler.corners(children, stride)
+        if stride == 1:
+            cells = _close_surface(sampler, children, corners) if close else children
+        else:
+            refine = _needs_refinement(corners, lipschitz * _diag(plan, stride) / 2)
+            cells, corners = children[refine], corners[refine]
+    mask = np.zeros(plan.node_shape, dtype=bool)
+    mask[tuple((cells + 1).T)] = True
+    return SampledField(sampler.values, mask, sampler.queries_per_level)
+
+
+def _diag(plan: GridPlan, stride: int) -> float:
+    return math.sqrt(3.0) * stride * plan.voxel

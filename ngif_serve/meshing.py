@@ -1,0 +1,57 @@
+"""Marching cubes on a sampled field, and unit-normal guarding."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from skimage.measure import marching_cubes
+
+from ngif_serve.grid import GridPlan
+
+
+class EmptySurfaceError(Exception):
+    """The zero level set does not cross the grid (e.g. a pose far outside training)."""
+
+
+@dataclass(frozen=True)
+class Mesh:
+    vertices: np.ndarray  # float32 [V,3], world metres
+    faces: np.ndarray  # uint32 [F,3], counter-clockwise seen from outside
+
+
+def extract_mesh(plan: GridPlan, values: np.ndarray, cell_mask: np.ndarray | None) -> Mesh:
+    """Zero level set of node ``values`` (NaN = not sampled) on the cells of ``cell_mask``."""
+    volume = np.nan_to_num(values, nan=1.0)
+    if not (volume.min() < 0 < volume.max()):
+        raise EmptySurfaceError("the surface does not cross the sampling box")
+    try:
+        verts, faces, _, _ = marching_cubes(volume, level=0.0, mask=cell_mask, allow_degenerate=False)
+    except RuntimeError as exc:  # scikit-image: "No surface found at the given iso value."
+        raise EmptySurfaceError("marching cubes found no surface") from exc
+    if len(faces) == 0:
+        raise EmptySurfaceError("marching cubes found no surface")
+    vertices = (plan.origin + verts.astype(np.float64) * plan.voxel).astype(np.float32)
+    return Mesh(vertices, faces.astype(np.uint32))
+
+
+def face_normals(mesh: Mesh) -> np.ndarray:
+    """Area-weighted vertex normals from the faces (not normalised) [V,3]."""
+    v = mesh.vertices.astype(np.float64)
+    f = mesh.faces.astype(np.int64)
+    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    out = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(out, f[:, k], cross)
+    return out
+
+
+def unit_normals(candidate: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """Normalise ``candidate`` rows; rows that are non-finite or near zero take ``fallback``, then +y."""
+    out = np.asarray(candidate, dtype=np.float64)
+    for replacement in (fallback, np.array([0.0, 1.0, 0.0])):
+        norm = np.linalg.norm(out, axis=1, keepdims=True)
+        bad = ~np.isfinite(norm[:, 0]) | (norm[:, 0] < 1e-8)
+        out = np.where(bad[:, None], np.broadcast_to(replacement, out.shape), out)
+    norm = np.linalg.norm(out, axis=1, keepdims=True)
+    return (out / norm).astype(np.float32)

@@ -1,0 +1,109 @@
+"""Reading an ngif ``.onnx`` file and checking it against the export contract."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import onnx
+
+INPUTS = {"points": ["N", 3], "pose": [72], "betas": [10], "transl": [3]}
+OUTPUTS = {"sdf": ["N"], "normals": ["N", 3], "joints": [24, 3]}
+JSON_KEYS = ("ngif.config", "ngif.conventions", "ngif.joint_names", "ngif.canonical_bounds")
+REQUIRED_KEYS = ("ngif.version", "ngif.format", "ngif.checkpoint_sha256", "ngif.bounds_margin", *JSON_KEYS)
+
+
+class ModelError(Exception):
+    """The model file is missing, unreadable, or breaks the contract."""
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    """What the server needs to know about a loaded model."""
+
+    path: str
+    file_sha256: str
+    version: str
+    bounds_margin: float
+    joint_names: list[str]
+    metadata: dict[str, Any]  # the ngif.* properties, JSON ones parsed
+
+
+def _dims(value: onnx.ValueInfoProto) -> list[int | str]:
+    shape = value.type.tensor_type.shape
+    return [d.dim_value if d.HasField("dim_value") else (d.dim_param or "?") for d in shape.dim]
+
+
+def _check_io(values: list[onnx.ValueInfoProto], expected: dict[str, list], kind: str) -> None:
+    found = {v.name: v for v in values}
+    for name, dims in expected.items():
+        if name not in found:
+            raise ModelError(f"{kind} '{name}' missing (has {sorted(found)})")
+        value = found[name]
+        if value.type.tensor_type.elem_type != onnx.TensorProto.FLOAT:
+            raise ModelError(f"{kind} '{name}' is not float32")
+        got = _dims(value)
+        fixed_ok = len(got) == len(dims) and all(
+            isinstance(e, str) or g == e for g, e in zip(got, dims, strict=True)
+        )
+        if not fixed_ok:
+            raise ModelError(f"{kind} '{name}' has shape {got}, expected {dims}")
+
+
+def _metadata(model: onnx.ModelProto) -> tuple[dict[str, Any], float]:
+    props = {p.key: p.value for p in model.metadata_props}
+    absent = [k for k in REQUIRED_KEYS if k not in props]
+    if absent:
+        raise ModelError(f"metadata_props missing {absent}")
+    if props["ngif.format"] != "1":
+        raise ModelError(f"unsupported ngif.format {props['ngif.format']!r} (this server reads '1')")
+    meta: dict[str, Any] = {k: v for k, v in props.items() if k.startswith("ngif.")}
+    try:
+        for key in JSON_KEYS:
+            meta[key] = json.loads(props[key])
+        margin = float(props["ngif.bounds_margin"])
+    except ValueError as exc:
+        raise ModelError(f"bad metadata value: {exc}") from exc
+    if not (math.isfinite(margin) and margin > 0):
+        raise ModelError(f"ngif.bounds_margin must be a positive number, got {props['ngif.bounds_margin']!r}")
+    names = meta["ngif.joint_names"]
+    if not (isinstance(names, list) and len(names) == 24 and all(isinstance(n, str) for n in names)):
+        raise ModelError("ngif.joint_names must be a JSON list of 24 strings")
+    return meta, margin
+
+
+def read_model(path: str | Path) -> tuple[onnx.ModelProto, ModelInfo]:
+    """Load ``path`` and check inputs, outputs and metadata; raises ``ModelError`` naming the file."""
+    try:
+        return _read(Path(path))
+    except ModelError as exc:
+        raise ModelError(f"{path}: {exc}") from exc
+
+
+def _read(path: Path) -> tuple[onnx.ModelProto, ModelInfo]:
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ModelError(f"cannot read model file ({exc.strerror or exc})") from exc
+    try:
+        model = onnx.load_from_string(data)
+        onnx.checker.check_model(model)
+    except Exception as exc:  # protobuf's DecodeError, onnx's ValidationError, ...
+        first_line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ModelError(f"not a valid ONNX model ({first_line})") from exc
+    _check_io(list(model.graph.input), INPUTS, "input")
+    _check_io(list(model.graph.output), OUTPUTS, "output")
+    meta, margin = _metadata(model)
+    info = ModelInfo(
+        path=str(path),
+        file_sha256=hashlib.sha256(data).hexdigest(),
+        version=str(meta["ngif.version"]),
+        bounds_margin=margin,
+        joint_names=list(meta["ngif.joint_names"]),
+        metadata=meta,
+    )
+    return model, info

@@ -1,0 +1,70 @@
+"""The ``POST /animate`` request body: strict, finite, exact lengths, no unknown keys."""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter, WithJsonSchema
+
+POSE_LIMIT = 2 * math.pi  # radians per axis-angle component
+BETA_LIMIT = 5.0
+TRANSL_LIMIT = 10.0  # metres
+MIN_RESOLUTION, MAX_RESOLUTION = 32, 512  # the server's --max-resolution caps further (default 256)
+
+
+def _finite(limit: float) -> object:
+    return Field(strict=True, allow_inf_nan=False, ge=-limit, le=limit)
+
+
+Angle = Annotated[float, _finite(POSE_LIMIT)]
+Beta = Annotated[float, _finite(BETA_LIMIT)]
+Metre = Annotated[float, _finite(TRANSL_LIMIT)]
+FlatPose = Annotated[list[Angle], Field(min_length=72, max_length=72)]
+JointPose = Annotated[
+    list[Annotated[list[Angle], Field(min_length=3, max_length=3)]], Field(min_length=24, max_length=24)
+]
+
+
+def _flatten_pose(value: object) -> object:
+    """24 lists of 3 → 72 numbers (so errors point at one flat index); anything else unchanged."""
+    if isinstance(value, list) and value and all(isinstance(v, list) for v in value):
+        if len(value) == 24 and all(len(v) == 3 for v in value):
+            return [x for v in value for x in v]
+        raise ValueError("pose must be 72 numbers or 24 lists of 3 numbers")
+    return value
+
+
+Pose = Annotated[
+    FlatPose,
+    BeforeValidator(_flatten_pose),
+    WithJsonSchema({"anyOf": [TypeAdapter(FlatPose).json_schema(), TypeAdapter(JointPose).json_schema()]}),
+]
+
+
+class AnimateRequest(BaseModel):
+    """A body pose to animate. Units: radians and metres; y up; SMPL joint order, root first."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    pose: Pose = Field(
+        description="SMPL axis-angle pose: 72 numbers, or 24 × 3 (root orientation first), each in [-2π, 2π]."
+    )
+    betas: Annotated[list[Beta], Field(max_length=10)] = Field(
+        default_factory=list, description="Shape coefficients (up to 10, zero-padded), each in [-5, 5]."
+    )
+    transl: Annotated[list[Metre], Field(min_length=3, max_length=3)] = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0], description="Root translation in metres, each in [-10, 10]."
+    )
+    resolution: Annotated[int, Field(strict=True, ge=MIN_RESOLUTION, le=MAX_RESOLUTION)] = Field(
+        default=256,
+        description="Grid cells along the longest side of the body's box (server cap: --max-resolution).",
+    )
+    normals: Literal["network", "mesh"] = Field(
+        default="network",
+        description="'network': the model's normal output; 'mesh': area-weighted face normals.",
+    )
+
+    def padded_betas(self) -> list[float]:
+        """The betas zero-padded to 10."""
+        return list(self.betas) + [0.0] * (10 - len(self.betas))

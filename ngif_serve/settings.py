@@ -1,0 +1,68 @@
+"""Server settings: one field per CLI flag (``--max-inflight`` ↔ ``max_inflight``), with its help."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from importlib.resources import files
+from pathlib import Path
+from typing import Any
+
+
+def default_model_path() -> Path:
+    """The model shipped inside the package (``ngif_serve/models/default.onnx``)."""
+    return Path(str(files("ngif_serve") / "models" / "default.onnx"))
+
+
+def available_cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def _flag(help_text: str, minimum: float | None = None, **argparse_kw: Any) -> dict[str, Any]:
+    """Field metadata for the CLI: help text, lower bound, other ``add_argument`` keywords."""
+    return {"help": help_text, "minimum": minimum, **argparse_kw}
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything the app factory needs; defaults are the CLI defaults."""
+
+    model: Path | None = field(
+        default=None, metadata=_flag("ONNX model file (default: the bundled models/default.onnx)", type=Path)
+    )
+    host: str = field(default="127.0.0.1", metadata=_flag("address to bind (0.0.0.0 in a container)"))
+    port: int = field(default=8000, metadata=_flag("TCP port", 0))
+    max_inflight: int = field(default=1, metadata=_flag("requests computed at once", 1))
+    max_queue: int = field(
+        default=8, metadata=_flag("requests waiting for a slot beyond those; more get 503", 0)
+    )
+    deadline_s: float = field(
+        default=60.0, metadata=_flag("per-request deadline, queueing included; past it 504", 0)
+    )
+    retry_after_s: int = field(default=2, metadata=_flag("Retry-After (seconds) sent with 503", 0))
+    max_body_bytes: int = field(default=16384, metadata=_flag("request body limit; larger bodies get 413", 1))
+    max_resolution: int = field(default=256, metadata=_flag("cap on a request's 'resolution'", 32))
+    threads: int = field(
+        default=available_cores(), metadata=_flag("onnxruntime intra-op threads per network call", 1)
+    )
+    chunk_points: int = field(default=65536, metadata=_flag("points per network call", 1))
+    band_lipschitz: float = field(
+        default=2.0,
+        metadata=_flag(
+            "assumed bound on |grad sdf| for the narrow band at every level (larger: safer, more queries)", 0
+        ),
+    )
+    warmup_resolution: int = field(
+        default=32, metadata=_flag("resolution of the warm-up mesh run before ready", 32)
+    )
+    graceful_timeout_s: float = field(
+        default=30.0, metadata=_flag("on SIGTERM, time left for in-flight requests", 0)
+    )
+    log_level: str = field(
+        default="info",
+        metadata=_flag("log level (JSON lines on stderr)", choices=("debug", "info", "warning", "error")),
+    )
+
+    @property
+    def model_path(self) -> Path:
+        return self.model if self.model is not None else default_model_path()

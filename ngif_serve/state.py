@@ -1,0 +1,66 @@
+"""The app's shared state: model (once loaded), readiness, admission, worker threads, metrics."""
+
+from __future__ import annotations
+
+import logging
+from concurrent.futures import ThreadPoolExecutor
+
+from ngif_serve.admission import Admission
+from ngif_serve.metrics import Metrics
+from ngif_serve.model_file import ModelError, read_model
+from ngif_serve.pipeline import animate
+from ngif_serve.runtime import Body, ModelRuntime
+from ngif_serve.settings import Settings
+from ngif_serve.timing import Deadline, StageTimer
+
+log = logging.getLogger("ngif_serve")
+
+
+class ServerState:
+    """Ready once the model is loaded and warmed up, and until draining starts."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.runtime: ModelRuntime | None = None
+        self.not_ready_reason = "model loading"
+        self.draining = False
+        self.admission = Admission(settings.max_inflight, settings.max_queue)
+        self.executor = ThreadPoolExecutor(settings.max_inflight, thread_name_prefix="ngif-animate")
+        self.metrics = Metrics(lambda: self.admission.queued, lambda: self.admission.inflight)
+
+    @property
+    def ready(self) -> bool:
+        return self.runtime is not None and not self.draining
+
+    def reason(self) -> str:
+        return "draining" if self.draining else self.not_ready_reason
+
+    def load_model(self) -> None:
+        """Read, check and warm up the model (blocking); on failure stay not ready and log one line."""
+        path = self.settings.model_path
+        try:
+            model, info = read_model(path)
+            runtime = ModelRuntime(model, info, self.settings.threads, self.settings.chunk_points)
+            warm = Deadline(600.0)
+            animate(
+                runtime,
+                Body.of([0.0] * 72, [0.0] * 10, [0.0] * 3),
+                self.settings.warmup_resolution,
+                "network",
+                warm,
+                StageTimer(),
+                self.settings.band_lipschitz,
+            )
+        except ModelError as exc:
+            self._fail(str(exc))
+            return
+        except Exception as exc:  # onnxruntime load errors, a warm-up that fails, ...
+            self._fail(f"{path}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+            return
+        self.runtime = runtime
+        self.metrics.ready.set(1)
+        log.info("model ready", extra={"fields": {"model": str(path), "version": info.version}})
+
+    def _fail(self, reason: str) -> None:
+        self.not_ready_reason = f"model not loaded: {reason}"
+        log.error("%s (serving live, not ready)", self.not_ready_reason)

@@ -1,0 +1,142 @@
+"""Helpers for the server tests: a real ngif-serve process on loopback, HTTP calls, poses, validators."""
+
+from __future__ import annotations
+
+import http.client
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
+HOST = "127.0.0.1"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind((HOST, 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Reply:
+    status: int
+    headers: dict[str, str]  # lower-case names
+    body: bytes
+
+    def json(self) -> dict:
+        return json.loads(self.body)
+
+
+def call(
+    port: int,
+    method: str,
+    path: str,
+    body: bytes | dict | None = None,
+    headers: dict | None = None,
+    timeout: float = 120.0,
+) -> Reply:
+    """One HTTP request to the server on loopback."""
+    data = json.dumps(body).encode() if isinstance(body, dict) else body
+    conn = http.client.HTTPConnection(HOST, port, timeout=timeout)
+    try:
+        conn.request(method, path, body=data, headers=headers or {})
+        resp = conn.getresponse()
+        return Reply(resp.status, {k.lower(): v for k, v in resp.getheaders()}, resp.read())
+    finally:
+        conn.close()
+
+
+def animate(port: int, pose: list[float], **fields: object) -> Reply:
+    return call(port, "POST", "/animate", {"pose": pose, **fields}, {"Content-Type": "application/json"})
+
+
+class ServerProcess:
+    """``python -m ngif_serve`` in a subprocess, JSON logs captured to a file."""
+
+    def __init__(
+        self,
+        tmp: Path,
+        *args: str,
+        wait_ready: bool = True,
+        python: Path | str = sys.executable,
+        cwd: Path = REPO,
+    ) -> None:
+        self.port = free_port()
+        self.log_path = tmp / f"server-{self.port}.log"
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        cmd = [str(python), "-m", "ngif_serve", "--host", HOST, "--port", str(self.port), *args]
+        with self.log_path.open("wb") as log:
+            self.proc = subprocess.Popen(cmd, cwd=cwd, stdout=log, stderr=subprocess.STDOUT, env=env)
+        self.wait_for("/v2/health/live", 200, 60)
+        if wait_ready:
+            self.wait_for("/v2/health/ready", 200, 120)
+
+    def wait_for(self, path: str, status: int, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"server exited ({self.proc.returncode}):\n{self.log_text()}")
+            try:
+                if call(self.port, "GET", path, timeout=5).status == status:
+                    return
+            except OSError:
+                pass
+            time.sleep(0.1)
+        raise TimeoutError(f"{path} never returned {status}:\n{self.log_text()}")
+
+    def log_text(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+    def log_records(self) -> list[dict]:
+        return [json.loads(line) for line in self.log_text().splitlines() if line.strip()]
+
+    def metric(self, name: str) -> float:
+        text = call(self.port, "GET", "/metrics").body.decode()
+        return next(float(line.split()[-1]) for line in text.splitlines() if line.startswith(name + " "))
+
+    def wait_metric(self, name: str, value: float, seconds: float = 30) -> None:
+        end = time.monotonic() + seconds
+        while self.metric(name) != value:
+            if time.monotonic() > end:
+                raise TimeoutError(f"{name} never reached {value}")
+            time.sleep(0.02)
+
+    def stop(self, sig: int = signal.SIGTERM, seconds: float = 60) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(seconds)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(10)
+        return self.proc.returncode
+
+
+def need_tool(path: Path | str | None, what: str) -> None:
+    """Skip when a tool is missing locally; fail in CI, where .ci/serve_deps.sh installs it."""
+    if path is None or not Path(path).exists():
+        message = f"{what} missing: run .ci/serve_deps.sh"
+        if os.environ.get("CI"):
+            pytest.fail(message)
+        pytest.skip(message)
+
+
+def validate_glb(path: Path) -> dict:
+    """The Khronos glTF validator's report (npm gltf-validator, via node)."""
+    script = HERE / "validate_glb.mjs"
+    need_tool(HERE / "node_modules" / "gltf-validator", "npm gltf-validator")
+    need_tool(shutil.which("node"), "node")
+    out = subprocess.run(
+        ["node", str(script), str(path)], capture_output=True, text=True, timeout=120, check=True
+    )
+    return json.loads(out.stdout)

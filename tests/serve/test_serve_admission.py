@@ -1,0 +1,89 @@
+"""Admission control (503 + Retry-After when full), deadlines (504) and graceful shutdown."""
+
+from __future__ import annotations
+
+import signal
+import threading
+from pathlib import Path
+
+from fake_model import POSES
+from serve_helpers import Reply, ServerProcess, animate, call
+
+
+def in_background(port: int, resolution: int) -> tuple[threading.Thread, list[Reply]]:
+    out: list[Reply] = []
+    thread = threading.Thread(target=lambda: out.append(animate(port, POSES["walk"], resolution=resolution)))
+    thread.start()
+    return thread, out
+
+
+def test_full_queue_is_503_with_retry_after(slow_model: Path, tmp_path: Path) -> None:
+    srv = ServerProcess(
+        tmp_path,
+        "--model",
+        str(slow_model),
+        "--max-inflight",
+        "1",
+        "--max-queue",
+        "1",
+        "--retry-after-s",
+        "3",
+    )
+    try:
+        running, first = in_background(srv.port, 128)
+        srv.wait_metric("ngif_inflight", 1)
+        queued, second = in_background(srv.port, 64)
+        srv.wait_metric("ngif_queue_depth", 1)
+        rejected = animate(srv.port, POSES["a_pose"], resolution=64)
+        assert rejected.status == 503 and rejected.headers["retry-after"] == "3"
+        assert rejected.json()["error"]["code"] == "overloaded"
+        for t in (running, queued):
+            t.join(120)
+        assert first[0].status == 200 and second[0].status == 200
+        assert (
+            float(second[0].headers["server-timing"].split("queue;dur=")[1].split(",")[0]) > 50
+        )  # it waited
+    finally:
+        srv.stop()
+
+
+def test_deadline_is_504_running_or_queued(slow_model: Path, tmp_path: Path) -> None:
+    srv = ServerProcess(tmp_path, "--model", str(slow_model), "--max-inflight", "1", "--deadline-s", "2")
+    try:
+        running, first = in_background(srv.port, 256)
+        srv.wait_metric("ngif_inflight", 1)
+        queued = animate(srv.port, POSES["a_pose"], resolution=64)
+        running.join(120)
+        for reply in (first[0], queued):
+            assert reply.status == 504 and reply.json()["error"]["code"] == "deadline_exceeded"
+        srv.wait_metric("ngif_inflight", 0)
+        assert animate(srv.port, POSES["a_pose"], resolution=32, normals="mesh").status == 200
+    finally:
+        srv.stop()
+
+
+def test_graceful_shutdown_finishes_in_flight_requests(slow_model: Path, tmp_path: Path) -> None:
+    srv = ServerProcess(tmp_path, "--model", str(slow_model))
+    running, result = in_background(srv.port, 128)
+    srv.wait_metric("ngif_inflight", 1)
+    srv.proc.send_signal(signal.SIGTERM)
+    running.join(120)
+    assert result[0].status == 200 and len(result[0].body) > 10_000
+    assert srv.stop() in (0, -signal.SIGTERM)  # uvicorn re-raises the signal once drained
+    messages = [r["msg"] for r in srv.log_records()]
+    assert "Shutting down" in messages and any(m.startswith("Finished server process") for m in messages)
+
+
+def test_not_ready_animate_is_503(tmp_path: Path) -> None:
+    srv = ServerProcess(tmp_path, "--model", str(tmp_path / "absent.onnx"), wait_ready=False)
+    try:
+        srv.wait_for("/v2/health/ready", 503, 30)
+        reply = animate(srv.port, POSES["t_pose"], resolution=64)
+        assert (
+            reply.status == 503
+            and reply.json()["error"]["code"] == "not_ready"
+            and "retry-after" in reply.headers
+        )
+        assert call(srv.port, "GET", "/v2/models/ngif").status == 503
+    finally:
+        srv.stop()

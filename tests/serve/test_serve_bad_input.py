@@ -1,0 +1,124 @@
+"""Every class of bad input gets a 4xx with a JSON error body, never a 5xx."""
+
+from __future__ import annotations
+
+import http.client
+import json
+
+import pytest
+from fake_model import POSES
+from serve_helpers import HOST, ServerProcess, call
+
+ZERO = POSES["t_pose"]
+
+
+def raw_pose(item: str, index: int = 0) -> bytes:
+    """A body whose pose has the raw JSON text ``item`` at ``index`` (for NaN, 1e999, …)."""
+    items = ["0.0"] * 72
+    items[index] = item
+    return ('{"pose": [' + ", ".join(items) + "]}").encode()
+
+
+UNPROCESSABLE = {
+    "nan": raw_pose("NaN"),
+    "infinity": raw_pose("Infinity"),
+    "minus_infinity": raw_pose("-Infinity", 5),
+    "overflow_1e999": raw_pose("1e999"),
+    "string_nan": raw_pose('"NaN"'),
+    "string_number": raw_pose('"0.5"'),
+    "boolean": raw_pose("true"),
+    "null_item": raw_pose("null"),
+    "out_of_range": raw_pose("7.0"),
+    "pose_71": json.dumps({"pose": ZERO[:71]}).encode(),
+    "pose_73": json.dumps({"pose": [*ZERO, 0.0]}).encode(),
+    "pose_24x2": json.dumps({"pose": [[0.0, 0.0]] * 24}).encode(),
+    "pose_23x3": json.dumps({"pose": [[0.0, 0.0, 0.0]] * 23}).encode(),
+    "pose_missing": b"{}",
+    "pose_object": b'{"pose": {"a": 1}}',
+    "betas_11": json.dumps({"pose": ZERO, "betas": [0.0] * 11}).encode(),
+    "beta_range": json.dumps({"pose": ZERO, "betas": [9.0]}).encode(),
+    "transl_2": json.dumps({"pose": ZERO, "transl": [0.0, 0.0]}).encode(),
+    "transl_inf": b'{"pose": ' + json.dumps(ZERO).encode() + b', "transl": [0, -1e400, 0]}',
+    "unknown_key": json.dumps({"pose": ZERO, "colour": "red"}).encode(),
+    "resolution_low": json.dumps({"pose": ZERO, "resolution": 8}).encode(),
+    "resolution_huge": json.dumps({"pose": ZERO, "resolution": 10**9}).encode(),
+    "resolution_float": json.dumps({"pose": ZERO, "resolution": 128.0}).encode(),
+    "resolution_string": json.dumps({"pose": ZERO, "resolution": "128"}).encode(),
+    "resolution_bool": json.dumps({"pose": ZERO, "resolution": True}).encode(),
+    "normals_unknown": json.dumps({"pose": ZERO, "normals": "magic"}).encode(),
+    "top_level_list": b"[1, 2, 3]",
+    "top_level_string": b'"pose"',
+    "top_level_null": b"null",
+}
+UNPARSABLE = {
+    "truncated": b'{"pose": [0, 0,',
+    "empty": b"",
+    "not_json": b"pose=0,0,0",
+    "bad_utf8": b'{"pose": "\xff\xfe"}',
+    "deep_nesting": b"[" * 5000 + b"]" * 5000,
+    "trailing_garbage": b'{"pose": []} xyz',
+}
+
+
+def post(server: ServerProcess, body: bytes):
+    return call(server.port, "POST", "/animate", body, {"Content-Type": "application/json"})
+
+
+def assert_error(reply, status: int, code: str | None = None) -> None:
+    assert reply.status == status, reply.body[:500]
+    assert reply.headers["content-type"].startswith("application/json")
+    error = reply.json()["error"]
+    assert error["message"] and (code is None or error["code"] == code)
+
+
+@pytest.mark.parametrize("case", sorted(UNPROCESSABLE))
+def test_unprocessable_is_422(server: ServerProcess, case: str) -> None:
+    reply = post(server, UNPROCESSABLE[case])
+    assert_error(reply, 422, "invalid_request")
+    assert b"NaN" not in reply.body and b"Infinity" not in reply.body  # values are never echoed
+
+
+@pytest.mark.parametrize("case", sorted(UNPARSABLE))
+def test_unparsable_is_400(server: ServerProcess, case: str) -> None:
+    assert_error(post(server, UNPARSABLE[case]), 400, "invalid_json")
+
+
+def test_resolution_above_server_cap(server: ServerProcess) -> None:
+    reply = post(server, json.dumps({"pose": ZERO, "resolution": 300}).encode())
+    assert_error(reply, 422, "resolution_too_high")
+
+
+def test_error_details_point_at_the_value(server: ServerProcess) -> None:
+    details = post(server, raw_pose("NaN", 40)).json()["error"]["details"]
+    assert details == [{"loc": "pose.40", "type": "finite_number", "msg": "Input should be a finite number"}]
+
+
+def test_oversize_body_is_413(server: ServerProcess) -> None:
+    big = json.dumps({"pose": ZERO, "betas": [], "pad": "x" * 20000}).encode()
+    assert_error(post(server, big), 413, "body_too_large")
+
+
+def test_oversize_chunked_body_is_413(server: ServerProcess) -> None:
+    conn = http.client.HTTPConnection(HOST, server.port, timeout=30)
+    try:
+        conn.putrequest("POST", "/animate")
+        conn.putheader("Transfer-Encoding", "chunked")
+        conn.endheaders()
+        chunk = b"[" + b"0," * 4000
+        for _ in range(5):
+            conn.send(b"%x\r\n%s\r\n" % (len(chunk), chunk))
+        conn.send(b"0\r\n\r\n")
+        resp = conn.getresponse()
+        assert resp.status == 413 and json.loads(resp.read())["error"]["code"] == "body_too_large"
+    finally:
+        conn.close()
+
+
+def test_wrong_method_and_path_are_json(server: ServerProcess) -> None:
+    assert_error(call(server.port, "GET", "/animate"), 405, "method_not_allowed")
+    assert_error(call(server.port, "GET", "/nope"), 404, "not_found")
+
+
+def test_server_still_healthy(server: ServerProcess) -> None:
+    assert call(server.port, "GET", "/v2/health/ready").status == 200
+    assert all(r["status"] < 500 for r in server.log_records() if r.get("path") == "/animate")

@@ -1,0 +1,115 @@
+"""Coarse-to-fine narrow-band extraction loses no surface: it equals the dense grid's mesh.
+
+Equality is checked face for face (same faces, vertices within 1e-6 m), which is stronger than a
+mesh IoU ≥ 0.999 and implies the same connected components; components are counted as well.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from fake_model import POSES
+
+from ngif_serve.extraction import sample_sdf
+from ngif_serve.grid import GridPlan, plan_grid
+from ngif_serve.meshing import EmptySurfaceError, Mesh, extract_mesh
+from ngif_serve.model_file import read_model
+from ngif_serve.runtime import Body, ModelRuntime
+
+
+@pytest.fixture(scope="module")
+def runtime(fake_model: Path) -> ModelRuntime:
+    model, info = read_model(fake_model)
+    return ModelRuntime(model, info, threads=2, chunk_points=65536)
+
+
+def field_fn(runtime: ModelRuntime, body: Body):
+    return lambda points: runtime.sdf(body, points, lambda: None)
+
+
+def plan_for(runtime: ModelRuntime, body: Body, resolution: int) -> GridPlan:
+    return plan_grid(runtime.joints(body), runtime.info.bounds_margin, resolution)
+
+
+def dense_mesh(plan: GridPlan, sdf) -> Mesh:
+    index = np.stack(np.meshgrid(*(np.arange(n) for n in plan.node_shape), indexing="ij"), axis=-1).reshape(
+        -1, 3
+    )
+    return extract_mesh(plan, sdf(plan.points(index)).reshape(plan.node_shape), None)
+
+
+def components(mesh: Mesh) -> int:
+    return len(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).split(only_watertight=False))
+
+
+@pytest.mark.parametrize(
+    ("pose", "resolution"), [("t_pose", 128), ("a_pose", 96), ("walk", 96), ("turned_sitting", 128)]
+)
+def test_sparse_equals_dense(runtime: ModelRuntime, pose: str, resolution: int) -> None:
+    body = Body.of(POSES[pose], [0.0] * 10, [0.1, -0.05, 0.2])
+    plan = plan_for(runtime, body, resolution)
+    sdf = field_fn(runtime, body)
+    field = sample_sdf(plan, sdf)
+    sparse = extract_mesh(plan, field.values, field.cell_mask)
+    dense = dense_mesh(plan, sdf)
+    assert field.queries < plan.node_count / 3
+    np.testing.assert_array_equal(sparse.faces, dense.faces)
+    np.testing.assert_allclose(sparse.vertices, dense.vertices, atol=1e-6)
+    assert components(sparse) == components(dense)
+    assert trimesh.Trimesh(sparse.vertices, sparse.faces, process=False).is_watertight
+
+
+def test_sign_change_rule_misses_thin_parts(runtime: ModelRuntime) -> None:
+    """The fake has thin parts (1.2 cm finger plates): the sign-change-only rule loses some, ours not."""
+    body = Body.of(POSES["a_pose"], [0.0] * 10, [0.0] * 3)
+    plan = plan_for(runtime, body, 128)
+    sdf = field_fn(runtime, body)
+    dense = dense_mesh(plan, sdf)
+    naive = sample_sdf(plan, sdf, lipschitz=0.0, fine_lipschitz=0.0, close=False)
+    naive_mesh = extract_mesh(plan, naive.values, naive.cell_mask)
+    assert len(naive_mesh.faces) < len(dense.faces)
+
+
+def test_surface_closure_recovers_what_a_tight_bound_culls(runtime: ModelRuntime) -> None:
+    body = Body.of(POSES["walk"], [0.0] * 10, [0.0] * 3)
+    plan = plan_for(runtime, body, 96)
+    sdf = field_fn(runtime, body)
+    dense = dense_mesh(plan, sdf)
+    for close, equal in ((False, False), (True, True)):
+        field = sample_sdf(plan, sdf, fine_lipschitz=0.3, close=close)
+        faces = extract_mesh(plan, field.values, field.cell_mask).faces
+        assert (faces.shape == dense.faces.shape and np.array_equal(faces, dense.faces)) is equal
+
+
+def test_queries_vs_dense_at_256(runtime: ModelRuntime) -> None:
+    body = Body.of(POSES["t_pose"], [0.0] * 10, [0.0] * 3)
+    plan = plan_for(runtime, body, 256)
+    field = sample_sdf(plan, field_fn(runtime, body))
+    assert 257**3 / field.queries >= 30  # the goal's baseline: a dense 256³ grid
+    assert plan.node_count / field.queries >= 8  # even against a dense grid over the same tight box
+    assert max(plan.cells) == 256
+
+
+@pytest.mark.slow
+def test_sparse_equals_dense_at_256(runtime: ModelRuntime) -> None:
+    body = Body.of(POSES["walk"], [0.0] * 10, [0.0] * 3)
+    plan = plan_for(runtime, body, 256)
+    sdf = field_fn(runtime, body)
+    field = sample_sdf(plan, sdf)
+    sparse, dense = extract_mesh(plan, field.values, field.cell_mask), dense_mesh(plan, sdf)
+    np.testing.assert_array_equal(sparse.faces, dense.faces)  # identical meshes: IoU 1, same components
+    np.testing.assert_allclose(sparse.vertices, dense.vertices, atol=1e-6)
+
+
+def test_no_surface_raises_empty_surface() -> None:
+    plan = GridPlan(origin=np.zeros(3), voxel=0.1, cells=(4, 4, 4), coarse_stride=1)
+    blob = np.ones(plan.node_shape, np.float32)
+    with pytest.raises(EmptySurfaceError):
+        extract_mesh(plan, blob, None)  # all outside
+    blob[2, 2, 2] = -1
+    assert len(extract_mesh(plan, blob, None).faces) == 8
+    with pytest.raises(EmptySurfaceError):
+        extract_mesh(plan, blob, np.zeros(plan.node_shape, bool))  # surface outside the sampled cells

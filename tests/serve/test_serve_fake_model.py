@@ -1,0 +1,80 @@
+"""The fake model honours the ONNX contract the exporter produces."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+from fake_model import JOINT_NAMES
+
+from ngif_serve.model_file import read_model
+
+
+@pytest.fixture(scope="module")
+def session(fake_model: Path) -> ort.InferenceSession:
+    return ort.InferenceSession(str(fake_model), providers=["CPUExecutionProvider"])
+
+
+def run(
+    session: ort.InferenceSession, points: np.ndarray, pose=None, transl=(0, 0, 0)
+) -> dict[str, np.ndarray]:
+    feed = {
+        "points": np.asarray(points, np.float32),
+        "pose": np.zeros(72, np.float32) if pose is None else np.asarray(pose, np.float32),
+        "betas": np.zeros(10, np.float32),
+        "transl": np.asarray(transl, np.float32),
+    }
+    return dict(
+        zip(["sdf", "normals", "joints"], session.run(["sdf", "normals", "joints"], feed), strict=True)
+    )
+
+
+def test_contract_and_metadata(fake_model: Path) -> None:
+    _, info = read_model(fake_model)  # raises on any contract break
+    meta = info.metadata
+    assert meta["ngif.format"] == "1"
+    assert meta["ngif.joint_names"] == JOINT_NAMES
+    assert meta["ngif.conventions"]["units"] == "m"
+    lo, hi = meta["ngif.canonical_bounds"]
+    assert all(a < b for a, b in zip(lo, hi, strict=True))
+    assert info.bounds_margin > 0
+    json.loads(json.dumps(meta))  # all JSON-serialisable
+
+
+def test_sdf_sign_normals_unit(session: ort.InferenceSession) -> None:
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([-1, -0.2, -0.5], [1, 2, 0.5], (2000, 3))
+    out = run(session, np.vstack([[[0, 1.0, 0], [0, 1.0, 3.0]], pts]))
+    assert out["sdf"][0] < 0 < out["sdf"][1]  # inside the torso, far in front
+    np.testing.assert_allclose(np.linalg.norm(out["normals"], axis=1), 1, atol=1e-5)
+    eps = 1e-3  # normals are the SDF gradient direction
+    grad = np.stack(
+        [
+            (run(session, pts + eps * e)["sdf"] - run(session, pts - eps * e)["sdf"]) / (2 * eps)
+            for e in np.eye(3)
+        ],
+        axis=1,
+    )
+    cos = (grad / np.linalg.norm(grad, axis=1, keepdims=True) * out["normals"][2:]).sum(axis=1)
+    assert np.percentile(cos, 1) > 0.999
+
+
+def test_joints_follow_transl_and_root(session: ort.InferenceSession) -> None:
+    rest = run(session, [[0, 0, 0]])["joints"]
+    moved = run(session, [[0, 0, 0]], transl=(0.5, -0.2, 1.0))["joints"]
+    np.testing.assert_allclose(moved - rest, np.broadcast_to([0.5, -0.2, 1.0], rest.shape), atol=1e-5)
+    pose = np.zeros(72)
+    pose[1] = np.pi / 2  # root yaw 90°: rotates about the root joint (SMPL semantics)
+    turned = run(session, [[0, 0, 0]], pose=pose)["joints"]
+    np.testing.assert_allclose(turned[0], rest[0], atol=1e-6)
+    rel, rel_t = rest - rest[0], turned - turned[0]
+    np.testing.assert_allclose(rel_t[:, [2, 0]] * [-1, 1], rel[:, [0, 2]], atol=1e-5)
+
+
+def test_far_outside_training_has_no_surface(session: ort.InferenceSession) -> None:
+    pose = np.zeros(72)
+    pose[5] = 3.5
+    assert run(session, [[0, 1.0, 0]], pose=pose)["sdf"][0] > 1.0

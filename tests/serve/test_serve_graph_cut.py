@@ -1,0 +1,66 @@
+"""The SDF-only and joints-only graphs cut from the one .onnx file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+from fake_model import build_fake_model
+
+from ngif_serve.graph_cut import prune_to_outputs
+from ngif_serve.model_file import ModelError, read_model
+
+FEED = {
+    "pose": np.full(72, 0.1, np.float32),
+    "betas": np.zeros(10, np.float32),
+    "transl": np.zeros(3, np.float32),
+}
+
+
+def session(model: onnx.ModelProto) -> ort.InferenceSession:
+    return ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
+
+
+def tanh_layers(model: onnx.ModelProto) -> int:
+    return sum(n.op_type == "Tanh" for n in model.graph.node)
+
+
+def test_sdf_and_normal_graphs_drop_each_others_network() -> None:
+    full = build_fake_model(mlp_width=16, mlp_layers=3, normal_mlp_layers=5)
+    sdf_only = prune_to_outputs(full, ["sdf"])
+    onnx.checker.check_model(sdf_only)
+    normals_only = prune_to_outputs(full, ["normals"])
+    # 3 SDF-branch layers and 5 normal-branch layers: each cut keeps only its own
+    assert (tanh_layers(full), tanh_layers(sdf_only), tanh_layers(normals_only)) == (8, 3, 5)
+    assert [o.name for o in sdf_only.graph.output] == ["sdf"]
+    points = np.random.default_rng(0).uniform(-1, 2, (500, 3)).astype(np.float32)
+    want = session(full).run(["sdf"], {"points": points, **FEED})[0]
+    got = session(sdf_only).run(["sdf"], {"points": points, **FEED})[0]
+    np.testing.assert_array_equal(got, want)
+
+
+def test_joints_graph_needs_no_points() -> None:
+    joints_only = prune_to_outputs(build_fake_model(), ["joints"])
+    assert {i.name for i in joints_only.graph.input} == {"pose", "betas", "transl"}
+    assert session(joints_only).run(["joints"], FEED)[0].shape == (24, 3)
+
+
+def test_unknown_output_is_an_error() -> None:
+    with pytest.raises(ValueError, match="no output"):
+        prune_to_outputs(build_fake_model(), ["occupancy"])
+
+
+def test_contract_violations_are_reported(tmp_path: Path) -> None:
+    model = build_fake_model()
+    del model.metadata_props[:]
+    onnx.save(model, str(tmp_path / "no_meta.onnx"))
+    with pytest.raises(ModelError, match="metadata_props missing"):
+        read_model(tmp_path / "no_meta.onnx")
+    (tmp_path / "junk.onnx").write_bytes(b"\x08\x07not a protobuf at all" * 10)
+    with pytest.raises(ModelError, match="not a valid ONNX model"):
+        read_model(tmp_path / "junk.onnx")
+    with pytest.raises(ModelError, match="cannot read model file"):
+        read_model(tmp_path / "absent.onnx")

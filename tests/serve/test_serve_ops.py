@@ -1,0 +1,103 @@
+"""Liveness/readiness with good and broken models, the CLI, and the no-torch guarantee."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from dataclasses import fields
+from pathlib import Path
+
+import onnx
+import pytest
+from fake_model import build_fake_model
+from serve_helpers import REPO, ServerProcess, call
+
+from ngif_serve.settings import Settings
+
+
+def test_live_and_ready(server: ServerProcess) -> None:
+    assert call(server.port, "GET", "/v2/health/live").json() == {"live": True}
+    assert call(server.port, "GET", "/v2/health/ready").json() == {"ready": True}
+
+
+def _contract_breaking(path: Path) -> Path:
+    model = build_fake_model()
+    model.graph.output.pop()  # drop "joints"
+    onnx.save(model, str(path))
+    return path
+
+
+def _missing(path: Path) -> Path:
+    return path
+
+
+def _corrupt(path: Path) -> Path:
+    path.write_bytes(b"\x12\x34garbage" * 50)
+    return path
+
+
+BROKEN = {
+    "missing": (_missing, "cannot read model file"),
+    "corrupt": (_corrupt, "not a valid ONNX model"),
+    "contract": (_contract_breaking, "output 'joints' missing"),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(BROKEN))
+def test_broken_model_is_live_not_ready_with_one_clear_log_line(kind: str, tmp_path: Path) -> None:
+    make, reason = BROKEN[kind]
+    model = make(tmp_path / f"{kind}.onnx")
+    srv = ServerProcess(tmp_path, "--model", str(model), wait_ready=False)
+    try:
+        srv.wait_for("/v2/health/ready", 503, 30)
+        assert call(srv.port, "GET", "/v2/health/live").status == 200
+        ready = call(srv.port, "GET", "/v2/health/ready").json()
+        assert ready["ready"] is False and reason in ready["reason"]
+        errors = [r for r in srv.log_records() if r["level"] == "ERROR"]
+        assert len(errors) == 1 and reason in errors[0]["msg"] and str(model) in errors[0]["msg"]
+        assert "ngif_model_ready 0.0" in call(srv.port, "GET", "/metrics").body.decode()
+    finally:
+        srv.stop()
+
+
+def test_help_lists_every_setting() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "ngif_serve", "--help"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    ).stdout
+    for field in fields(Settings):
+        assert "--" + field.name.replace("_", "-") in out
+    assert "ngif-serve" in out
+
+
+def test_imports_without_torch_or_ngif_train(fake_model: Path) -> None:
+    """Every ngif_serve module imports, and an app is built, with torch and ngif_train unimportable."""
+    code = f"""
+import importlib, pkgutil, sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("torch", "ngif_train", "ngif_export"):
+            raise ImportError("blocked: " + name)
+sys.meta_path.insert(0, Block())
+import ngif_serve
+for m in pkgutil.walk_packages(ngif_serve.__path__, "ngif_serve."):
+    if m.name != "ngif_serve.__main__":
+        importlib.import_module(m.name)
+from pathlib import Path
+from ngif_serve.app import create_app
+from ngif_serve.settings import Settings
+from ngif_serve.state import ServerState
+state = ServerState(Settings(model=Path({str(fake_model)!r}), warmup_resolution=32))
+state.load_model()
+assert state.ready, state.reason()
+create_app(Settings(model=Path({str(fake_model)!r})))
+bad = sorted(n for n in sys.modules if n.split(".")[0] in ("torch", "ngif_train"))
+assert not bad, bad
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

@@ -1,0 +1,73 @@
+"""The viewer page in headless Chromium: loads a mesh, draws it, keeps the console clean."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from serve_helpers import REPO, ServerProcess, call, need_tool
+from skimage.io import imread
+
+VENDOR = REPO / "ngif_serve" / "static" / "vendor" / "three" / "build" / "three.module.js"
+
+
+def chromium(tmp: Path, url: str, *mode: str) -> subprocess.CompletedProcess:
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    need_tool(browser, "Debian chromium")
+    need_tool(VENDOR, "vendored three.js (ngif_serve/static/vendor.sh)")
+    flags = [
+        "--headless",
+        "--no-sandbox",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--disable-background-networking",
+        "--no-first-run",
+        f"--user-data-dir={tmp / 'profile'}",
+        "--window-size=1200,800",
+        "--virtual-time-budget=20000",
+        "--enable-logging=stderr",
+        "--v=0",
+    ]
+    return subprocess.run([browser, *flags, *mode, url], capture_output=True, text=True, timeout=120)
+
+
+def console_lines(run: subprocess.CompletedProcess) -> list[str]:
+    return [line for line in run.stderr.splitlines() if ":CONSOLE" in line]
+
+
+@pytest.fixture(scope="module")
+def page_url(server: ServerProcess) -> str:
+    return f"http://127.0.0.1:{server.port}/?resolution=96&preset=Walk"
+
+
+def test_page_and_assets_are_served(server: ServerProcess) -> None:
+    html = call(server.port, "GET", "/").body.decode()
+    assert "importmap" in html and "/static/viewer.js" in html and "http" not in html.split("<body")[0]
+    assert call(server.port, "GET", "/static/viewer.js").status == 200
+
+
+def test_viewer_loads_a_mesh_with_a_clean_console(
+    server: ServerProcess, page_url: str, tmp_path: Path
+) -> None:
+    run = chromium(tmp_path, page_url, "--dump-dom")
+    body = re.search(r"<body[^>]*>", run.stdout)
+    assert body, run.stdout[-2000:]
+    assert 'data-state="loaded"' in body.group(0) and 'data-errors="0"' in body.group(0), body.group(0)
+    assert console_lines(run) == []
+    assert any(r.get("path") == "/animate" and r.get("status") == 200 for r in server.log_records())
+
+
+def test_screenshot_shows_the_body(page_url: str, tmp_path: Path) -> None:
+    shot = tmp_path / "viewer.png"
+    run = chromium(tmp_path, page_url, f"--screenshot={shot}")
+    assert shot.exists(), run.stderr[-2000:]
+    assert console_lines(run) == []
+    image = imread(shot)[:, :, :3].astype(int)
+    view = image[:, 320:]  # right of the control panel
+    r, g, b = view[..., 0], view[..., 1], view[..., 2]
+    skin = (r - b > 25) & (r > g) & (g > b)  # the mesh's warm material against the grey-blue scene
+    assert skin.mean() > 0.03, f"only {skin.mean():.3%} of the view shows the mesh"
+    assert image.std() > 10  # not blank
