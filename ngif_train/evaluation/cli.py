@@ -24,8 +24,6 @@ from ngif_train.evaluation.table import metrics_table
 from ngif_train.model.checkpoint import Checkpoint, load_checkpoint
 from ngif_train.viz.render import render_views
 
-THREADS = 2
-
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -51,6 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--render", type=int, default=4, help="frames to render as PNG comparisons (default 4)")
     p.add_argument("--fscore-threshold", type=float, default=0.01, help="F-score distance (m, default 0.01)")
     p.add_argument("--poses", type=Path, metavar="FILE.npz", help="mesh the poses of this file (no metrics)")
+    p.add_argument("--threads", type=int, default=2, help="torch CPU threads (default 2)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
@@ -135,7 +134,7 @@ def _mesh_poses(args: argparse.Namespace, models: dict[str, Checkpoint], setting
 
 def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
-    torch.set_num_threads(THREADS)
+    torch.set_num_threads(max(args.threads, 1))
     if args.resolution < 8:
         raise ValueError("--resolution must be at least 8")
     settings = EvalSettings(resolution=args.resolution, fscore_threshold=args.fscore_threshold)

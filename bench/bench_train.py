@@ -1,0 +1,79 @@
+"""Benchmark: train the default model on the default subject, time it, evaluate it against the targets.
+
+    python bench/bench_train.py --data data/default --out runs/bench [--eval-every 1] [--threads 2]
+
+Builds the default subject first when `--data` does not exist (`ngif-data build`, not timed).
+Prints the training wall time (process start to model.pt, data loading included), the FLOPs per
+point of the model, the evaluation table on the held-out motions at 256³ and each issue-3 target
+with the measured figure. A figure, not a test: nothing is asserted.
+"""
+
+import argparse
+import csv
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ngif_train.model.checkpoint import load_checkpoint
+from ngif_train.model.flops import count_flops
+
+TARGETS = (("iou", ">=", 0.97), ("p2s_mm", "<=", 5.0), ("fscore", ">=", 98.5))
+TRAIN_MINUTES = 45.0
+
+
+def _run(args: list[str]) -> None:
+    subprocess.run([sys.executable, "-m", *args], check=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--data", type=Path, default=Path("data/default"))
+    parser.add_argument("--out", type=Path, default=Path("runs/bench"))
+    parser.add_argument("--config", type=Path, help="config override (default: the default config)")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--eval-every", type=int, default=1, help="evaluate every k-th held-out frame")
+    parser.add_argument("--resolution", type=int, default=256)
+    args = parser.parse_args()
+    if not args.data.exists():
+        subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                "from ngif_train.data.cli import main; main()",
+                "build",
+                "--out",
+                str(args.data),
+            ],
+            check=True,
+        )
+    train = ["ngif_train.training.cli", "--data", str(args.data), "--out", str(args.out / "run")]
+    train += ["--threads", str(args.threads), "--no-progress"]
+    if args.config:
+        train += ["--config", str(args.config)]
+    start = time.perf_counter()
+    _run(train)
+    wall = (time.perf_counter() - start) / 60
+    model = args.out / "run" / "model.pt"
+    flops = count_flops(load_checkpoint(model).model.config)
+    evaluate = ["ngif_train.evaluation.cli", "--data", str(args.data), "--model", str(model)]
+    evaluate += ["--out", str(args.out / "eval"), "--resolution", str(args.resolution)]
+    evaluate += ["--every", str(args.eval_every), "--threads", str(args.threads), "--no-progress"]
+    _run(evaluate)
+    with open(args.out / "eval" / "full" / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    mean = {k: float(np.mean([float(r[k]) for r in rows])) for k in ("iou", "p2s_mm", "fscore", "seconds")}
+    print(f"\ntraining wall time: {wall:.1f} min (target ≤ {TRAIN_MINUTES:g} min, {args.threads} threads)")
+    print(f"FLOPs per point: SDF path {flops.sdf_path / 1e6:.3f} M, normals {flops.normals / 1e6:.3f} M more")
+    print(f"meshing: {mean['seconds']:.1f} s per frame at {args.resolution}³ ({len(rows)} held-out frames)")
+    for key, op, bound in TARGETS:
+        ok = mean[key] >= bound if op == ">=" else mean[key] <= bound
+        print(f"{key}: {mean[key]:.4g} (target {op} {bound:g}) {'met' if ok else 'MISSED'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,106 @@
+"""Typed configuration of the Neural-GIF networks, with strict JSON-friendly (de)serialisation.
+
+Default sizes are chosen for CPU serving (docs/model.md): a grid SDF query runs f_w, f_def and
+f_CSDF at ≈ 0.68 MFLOP per point (`ngif_train.model.flops`); the normal net runs only on mesh
+vertices.
+"""
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+class ConfigError(ValueError):
+    """A configuration that is malformed or does not fit; its message is one line."""
+
+
+@dataclass(frozen=True)
+class NetConfig:
+    """One MLP: `depth` hidden layers of `width` (residual from the second on), and the number of
+    positional-encoding octaves of its point input (frequencies π·2^k rad/m, k < `octaves`)."""
+
+    width: int
+    depth: int
+    octaves: int
+
+    def __post_init__(self) -> None:
+        if self.width < 1 or self.depth < 1 or self.octaves < 0:
+            raise ConfigError(
+                f"net sizes must be positive (width {self.width}, depth {self.depth}, octaves {self.octaves})"
+            )
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Sizes of the four Neural-GIF networks (None switches a network off).
+
+    skinning: f_w (None: blend weights come from outside, e.g. the nearest body vertex, ablation a);
+    displacement: f_def; sdf: f_CSDF; normals: f_norm; shape_displacement: the multi-subject
+    f_def-β(p̄, β), off by default (a single subject has one β).
+    """
+
+    skinning: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=4, octaves=4))
+    displacement: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=3, octaves=5))
+    sdf: NetConfig = field(default_factory=lambda: NetConfig(width=256, depth=4, octaves=6))
+    normals: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=3, octaves=6))
+    shape_displacement: NetConfig | None = None
+    base_frequency: float = math.pi  # rad/m of the lowest octave
+    leaky_slope: float = 0.1
+
+
+def to_dict(config: Any) -> dict[str, Any]:
+    """A (nested) config dataclass as plain JSON-compatible data."""
+    return dataclasses.asdict(config)
+
+
+def from_dict(cls: type[T], data: Any, where: str = "config") -> T:
+    """Build dataclass `cls` from `data`, checking keys and types; ConfigError naming the key otherwise.
+
+    Missing keys take their defaults, so a config file only needs the values it changes.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected an object, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}")
+    values = {k: _value(hints[k], v, f"{where}.{k}") for k, v in data.items()}
+    try:
+        return cls(**values)
+    except TypeError as exc:
+        raise ConfigError(f"{where}: {exc}") from exc
+
+
+def _value(hint: Any, value: Any, where: str) -> Any:
+    origin = typing.get_origin(hint)
+    if origin in (types.UnionType, typing.Union):
+        options = typing.get_args(hint)
+        if value is None and type(None) in options:
+            return None
+        (inner,) = [o for o in options if o is not type(None)]
+        return _value(inner, value, where)
+    if dataclasses.is_dataclass(hint):
+        return from_dict(hint, value, where)
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{where}: expected a list, got {type(value).__name__}")
+        (inner, _) = typing.get_args(hint)
+        return tuple(_value(inner, v, f"{where}[{i}]") for i, v in enumerate(value))
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected an object, got {type(value).__name__}")
+        _, inner = typing.get_args(hint)
+        return {str(k): _value(inner, v, f"{where}.{k}") for k, v in value.items()}
+    if hint is float and isinstance(value, int | float) and not isinstance(value, bool):
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: must be finite, got {value}")
+        return float(value)
+    if hint in (int, str, bool) and type(value) is hint:
+        return value
+    raise ConfigError(f"{where}: expected {getattr(hint, '__name__', hint)}, got {value!r}")

@@ -1,0 +1,37 @@
+"""Per-point inputs of the networks: root-frame points, joint distances and the weighted pose w∘θ."""
+
+import torch
+
+from ngif_train.body.skeleton import NUM_JOINTS
+
+_DIST_EPS = 1e-12  # inside the square root: finite gradients at a joint
+
+
+def joint_distances(points: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
+    """Euclidean distances (B, N, 24) from points (B, N, 3) to joints (B, 24, 3)."""
+    diff = points[:, :, None, :] - joints[:, None, :, :]
+    return torch.sqrt((diff * diff).sum(-1) + _DIST_EPS)
+
+
+def l1_normalised(distances: torch.Tensor) -> torch.Tensor:
+    """Distances divided by their sum over the joints (the paper's posed-joint feature)."""
+    return distances / distances.sum(-1, keepdim=True)
+
+
+def root_frame(points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
+    """Posed points (B, N, 3) in the frame of the posed root joint: R₀ᵀ(p − J₀).
+
+    f_w then sees the same input whatever the global translation and orientation of the body.
+    """
+    rot = transforms[:, 0, :3, :3]  # B₀'s rotation is the root's world rotation
+    return (points - joints[:, None, 0]) @ rot
+
+
+def weighted_pose(weights: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+    """w∘θ (B, N, 69): each non-root joint's axis-angle scaled by the point's weight for that joint.
+
+    The root orientation is left out: turning the whole body must not change the canonical shape.
+    """
+    batch = pose.shape[0]
+    local = pose.reshape(batch, 1, NUM_JOINTS, 3)[:, :, 1:]
+    return (weights[..., 1:, None] * local).flatten(-2)

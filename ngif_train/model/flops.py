@@ -1,0 +1,54 @@
+"""FLOPs per query point of a Neural-GIF (2 per multiply-add, matrix products only).
+
+A grid SDF query runs f_w, the transform blend, f_def (+ f_def-β) and f_CSDF on every point; the
+normal net runs only on the final mesh vertices. Elementwise work (encodings, activations,
+distances, the 3×3 inverse) is left out: it adds a few percent.
+"""
+
+from dataclasses import dataclass
+
+from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS
+from ngif_train.model.config import ModelConfig, NetConfig
+from ngif_train.model.mlp import mlp_flops
+from ngif_train.model.neural_gif import POSE_COND_DIM
+
+_BLEND = 2 * NUM_JOINTS * 16  # Σ wᵢBᵢ over 4×4 transforms
+_TRANSFORM = 2 * 9 + 2 * 9  # root-frame rotation of p and the un-posing 3×3 product
+
+
+@dataclass(frozen=True)
+class FlopCount:
+    """Per-point FLOPs of each part of a query."""
+
+    skinning: int
+    geometry: int  # blending and applying transforms
+    displacement: int
+    sdf: int
+    normals: int
+
+    @property
+    def sdf_path(self) -> int:
+        """What a grid SDF query costs per point."""
+        return self.skinning + self.geometry + self.displacement + self.sdf
+
+    @property
+    def with_normals(self) -> int:
+        return self.sdf_path + self.normals
+
+
+def _net(net: NetConfig | None, cond_dim: int, out_dim: int) -> int:
+    if net is None:
+        return 0
+    return mlp_flops(3 + 6 * net.octaves + cond_dim, net.width, net.depth, out_dim)
+
+
+def count_flops(config: ModelConfig) -> FlopCount:
+    """FLOPs per point of each network of `config` as a grid query runs it."""
+    cond = POSE_COND_DIM + NUM_JOINTS
+    return FlopCount(
+        skinning=_net(config.skinning, NUM_JOINTS, NUM_JOINTS),
+        geometry=_BLEND + _TRANSFORM,
+        displacement=_net(config.displacement, cond, 3) + _net(config.shape_displacement, NUM_BETAS, 3),
+        sdf=_net(config.sdf, cond, 1),
+        normals=_net(config.normals, cond, 3),
+    )

@@ -1,0 +1,137 @@
+"""The composed Neural-GIF: posed point → blend weights → canonical point → displacement → SDF, normal.
+
+    w   = f_w(R₀ᵀ(p − J₀), ‖p − Jⱼ‖/Σ‖p − Jⱼ‖)          softmax over the 24 joints
+    p̄   = (Σ wᵢBᵢ)⁻¹ p                                   closed-form affine inverse
+    Δp̄  = f_def(p̄ − J̄₀, [w∘θ, ‖p̄ − J̄ⱼ‖])  (+ f_def-β(p̄ − J̄₀, β) when enabled)
+    d   = f_CSDF(q − J̄₀, [w∘θ, ‖q − J̄ⱼ‖]),  q = p̄ + Δp̄
+    n   = normalise((Σ wᵢBᵢ)₃ₓ₃⁻ᵀ f_norm(q − J̄₀, [w∘θ, ‖q − J̄ⱼ‖]))
+
+Bᵢ include the translation, Jⱼ are the posed joints and J̄ⱼ the canonical (rest) joints of β.
+Everything is batched tensor code without data-dependent control flow, so it traces to ONNX.
+"""
+
+from dataclasses import dataclass
+
+import torch
+
+from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS, Skeleton, SkeletonData
+from ngif_train.model.affine import unpose
+from ngif_train.model.config import ModelConfig
+from ngif_train.model.features import joint_distances, l1_normalised, root_frame, weighted_pose
+from ngif_train.model.fields import Field
+
+POSE_COND_DIM = 3 * (NUM_JOINTS - 1)  # w∘θ without the root
+_NORMAL_EPS = 1e-12
+
+
+@dataclass
+class Query:
+    """Everything one batched query computes (normals only when asked for)."""
+
+    sdf: torch.Tensor  # (B, N)
+    weights: torch.Tensor  # (B, N, 24)
+    canonical: torch.Tensor  # (B, N, 3) p̄
+    delta: torch.Tensor | None  # (B, N, 3) Δp̄ (+ shape displacement), None when not run
+    normals: torch.Tensor | None  # (B, N, 3) posed-space unit normals
+
+
+def safe_normalise(v: torch.Tensor) -> torch.Tensor:
+    """Unit vectors along v (..., 3); a zero vector becomes +z instead of NaN."""
+    norm = torch.sqrt((v * v).sum(-1, keepdim=True) + _NORMAL_EPS**2)
+    fallback = torch.cat([torch.zeros_like(v[..., :2]), torch.ones_like(v[..., 2:])], -1)
+    return torch.where(norm > 2 * _NORMAL_EPS, v / norm, fallback)
+
+
+class NeuralGIF(torch.nn.Module):
+    """Neural-GIF for one body skeleton; the networks set in `config` (None switches one off)."""
+
+    def __init__(self, config: ModelConfig, skeleton: SkeletonData) -> None:
+        super().__init__()
+        self.config = config
+        self.skeleton = Skeleton(skeleton)
+        cond = POSE_COND_DIM + NUM_JOINTS
+        self.skinning = Field(config.skinning, config, NUM_JOINTS, NUM_JOINTS) if config.skinning else None
+        self.displacement = Field(config.displacement, config, cond, 3) if config.displacement else None
+        self.sdf_net = Field(config.sdf, config, cond, 1)
+        self.normal_net = Field(config.normals, config, cond, 3) if config.normals else None
+        self.shape_net = (
+            Field(config.shape_displacement, config, NUM_BETAS, 3) if config.shape_displacement else None
+        )
+        for field in (self.displacement, self.shape_net):
+            if field is not None:
+                field.mlp.zero_output()
+
+    def blend_weights(
+        self, points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor
+    ) -> torch.Tensor:
+        """f_w: softmax weights (B, N, 24) of posed points (B, N, 3)."""
+        if self.skinning is None:
+            raise ValueError("this model has no skinning network: pass the blend weights explicitly")
+        local = root_frame(points, joints, transforms)
+        logits = self.skinning(local, l1_normalised(joint_distances(points, joints)))
+        return torch.softmax(logits, -1)
+
+    def query(
+        self,
+        points: torch.Tensor,
+        pose: torch.Tensor,
+        betas: torch.Tensor,
+        transl: torch.Tensor,
+        *,
+        weights: torch.Tensor | None = None,
+        displacement: bool = True,
+        normals: bool = False,
+    ) -> Query:
+        """Batched query: points (B, N, 3), pose (B, 72), betas (B, 10), transl (B, 3), world metres.
+
+        `weights` (B, N, 24) replace f_w (ablation a); `displacement=False` skips f_def and
+        f_def-β (training stages before they are switched on); `normals` runs f_norm.
+        """
+        joints, transforms = self.skeleton(pose, betas, transl)
+        rest = self.skeleton.joints_rest(betas)
+        if weights is None:
+            weights = self.blend_weights(points, joints, transforms)
+        canonical, inv_rot = unpose(points, weights, transforms)
+        pose_cond = weighted_pose(weights, pose)
+        origin = rest[:, None, 0]
+        delta = None
+        if displacement and (self.displacement is not None or self.shape_net is not None):
+            delta = torch.zeros_like(canonical)
+            if self.displacement is not None:
+                cond = torch.cat([pose_cond, joint_distances(canonical, rest)], -1)
+                delta = delta + self.displacement(canonical - origin, cond)
+            if self.shape_net is not None:
+                shape = betas[:, None, :].expand(-1, points.shape[1], -1)
+                delta = delta + self.shape_net(canonical - origin, shape)
+        q = canonical if delta is None else canonical + delta
+        cond = torch.cat([pose_cond, joint_distances(q, rest)], -1)
+        sdf = self.sdf_net(q - origin, cond)[..., 0]
+        normal = None
+        if normals:
+            if self.normal_net is None:
+                raise ValueError("this model has no normal network")
+            canonical_normal = self.normal_net(q - origin, cond)
+            # Normals map with the inverse transpose of the blended 3×3 (a rotation when rigid).
+            normal = safe_normalise((inv_rot.transpose(-1, -2) @ canonical_normal[..., None])[..., 0])
+        return Query(sdf=sdf, weights=weights, canonical=canonical, delta=delta, normals=normal)
+
+    def sdf(
+        self, points: torch.Tensor, pose: torch.Tensor, betas: torch.Tensor, transl: torch.Tensor
+    ) -> torch.Tensor:
+        """Signed distance (N,) (metres, negative inside) of world points (N, 3) for one body
+        pose (72,), shape (10,) and translation (3,): the SDF-only path of a grid query."""
+        return self.query(points[None], pose[None], betas[None], transl[None]).sdf[0]
+
+    def sdf_and_normals(
+        self, points: torch.Tensor, pose: torch.Tensor, betas: torch.Tensor, transl: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Signed distance (N,) and posed-space unit normals (N, 3), as `sdf`."""
+        out = self.query(points[None], pose[None], betas[None], transl[None], normals=True)
+        assert out.normals is not None
+        return out.sdf[0], out.normals[0]
+
+    def forward(
+        self, points: torch.Tensor, pose: torch.Tensor, betas: torch.Tensor, transl: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """`sdf_and_normals` (what the exporter traces)."""
+        return self.sdf_and_normals(points, pose, betas, transl)

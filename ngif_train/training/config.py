@@ -1,0 +1,187 @@
+"""Typed run configuration: the model sizes, the sampling, and the stages with their loss weights.
+
+A JSON config file overrides any subset of `RunConfig` (`ngif-train --print-config` shows all of
+it); `stages`, being a list, is replaced whole.
+"""
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from ngif_train.model.config import ConfigError, ModelConfig, NetConfig, from_dict, to_dict
+
+NETWORKS = ("skinning", "displacement", "sdf", "normals", "shape_displacement")
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    """Weights of the loss terms (docs/training.md); a term with weight 0 is not computed.
+
+    sdf: L1 between predicted and true signed distance of the SDF samples and of surface points
+    (distance 0); skinning: squared error of f_w's weights on body points, summed over joints;
+    skinning_near: the same on SDF samples more than `TrainConfig.near_margin` outside the surface,
+    against nearest-body weights (free space stays attached to the nearest body part, so it cannot
+    map into the canonical body and leave a ghost surface); canonical: squared
+    distance between body points un-posed with f_w's and with the true weights; displacement:
+    ‖Δp̄‖²; normals: 1 − nᵀn* on samples with |d*| < `TrainConfig.normal_band`.
+    """
+
+    sdf: float = 0.0
+    skinning: float = 0.0
+    skinning_near: float = 0.0
+    canonical: float = 0.0
+    displacement: float = 0.0
+    normals: float = 0.0
+
+    def drives_training(self) -> bool:
+        """Whether some term that fits a network has a positive weight (‖Δp̄‖² alone only shrinks)."""
+        return any((self.sdf, self.skinning, self.skinning_near, self.canonical, self.normals))
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    """One training stage: which networks learn, for how many steps, at which learning rate
+    (cosine from `lr` to `lr_final`), with which losses; `displacement` runs f_def (and f_def-β)."""
+
+    name: str
+    steps: int
+    train: tuple[str, ...]
+    lr: float
+    lr_final: float
+    losses: LossWeights
+    displacement: bool = False
+
+
+def default_stages() -> tuple[StageConfig, ...]:
+    """The paper's regime: f_w alone, then f_w + f_CSDF, then f_CSDF + f_def, then f_norm."""
+    skinning = LossWeights(skinning=1.0, skinning_near=1.0, canonical=1.0)
+    sdf = LossWeights(sdf=1.0, skinning=0.1, skinning_near=0.3, canonical=1.0)
+    return (
+        StageConfig("skinning", 1000, ("skinning",), 2e-3, 2e-4, skinning),
+        StageConfig("sdf", 3000, ("skinning", "sdf"), 1e-3, 1e-4, sdf),
+        StageConfig(
+            "displacement",
+            2000,
+            ("sdf", "displacement"),
+            5e-4,
+            2e-5,
+            LossWeights(sdf=1.0, displacement=1.0),
+            displacement=True,
+        ),
+        StageConfig("normals", 400, ("normals",), 1e-3, 1e-4, LossWeights(normals=1.0), displacement=True),
+    )
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Sampling per step, checkpointing and the stages."""
+
+    seed: int = 0
+    frames_per_step: int = 4
+    points_per_frame: int = 1024  # SDF samples per frame and step
+    near_fraction: float = 0.5  # of them drawn from the σ = 0.01 samples
+    surface_points_per_frame: int = 256  # scan-surface points (distance 0, with normals)
+    body_points_per_frame: int = 512  # body-surface points with skinning weights
+    box_points_per_frame: int = 256  # points uniform in the meshing box, with their SDF
+    box_samples: int = 8192  # box points drawn per frame when the data is loaded (0: none)
+    normal_band: float = 0.01  # δ (m): the normal loss uses samples with |d*| < δ
+    near_margin: float = 0.03  # m: skinning_near uses samples with d* > this (outside the clothing)
+    bounds_pad: float = 0.05  # m added to the largest excursion of the surface from the joints' box
+    checkpoint_every: int = 250
+    log_every: int = 10
+    stages: tuple[StageConfig, ...] = field(default_factory=default_stages)
+
+    @property
+    def total_steps(self) -> int:
+        return sum(s.steps for s in self.stages)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a run needs besides the data."""
+
+    model: ModelConfig = field(default_factory=ModelConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def to_json(self) -> str:
+        return json.dumps(to_dict(self), indent=2) + "\n"
+
+
+def check_config(config: RunConfig) -> None:
+    """ConfigError for settings that cannot work together."""
+    t = config.train
+    present = {name for name in NETWORKS if name == "sdf" or getattr(config.model, name) is not None}
+    if not t.stages:
+        raise ConfigError("train.stages: at least one stage is needed")
+    for i, stage in enumerate(t.stages):
+        where = f"train.stages[{i}] ({stage.name})"
+        if stage.steps < 1:
+            raise ConfigError(f"{where}: steps must be ≥ 1")
+        if not 0 < stage.lr_final <= stage.lr:
+            raise ConfigError(f"{where}: need 0 < lr_final ≤ lr")
+        unknown = [n for n in stage.train if n not in NETWORKS]
+        if unknown:
+            raise ConfigError(
+                f"{where}: unknown network(s) {', '.join(unknown)} (known: {', '.join(NETWORKS)})"
+            )
+        missing = [n for n in stage.train if n not in present]
+        if missing:
+            raise ConfigError(f"{where}: trains {', '.join(missing)}, which the model config switches off")
+        w = stage.losses
+        if (w.skinning or w.skinning_near or w.canonical) and "skinning" not in present:
+            raise ConfigError(f"{where}: skinning losses need the skinning network")
+        if w.normals and "normals" not in present:
+            raise ConfigError(f"{where}: the normal loss needs the normal network")
+        if not w.drives_training():
+            raise ConfigError(f"{where}: no loss term has a positive weight")
+    for name, value in (
+        ("frames_per_step", t.frames_per_step),
+        ("points_per_frame", t.points_per_frame),
+        ("checkpoint_every", t.checkpoint_every),
+        ("log_every", t.log_every),
+    ):
+        if value < 1:
+            raise ConfigError(f"train.{name} must be ≥ 1")
+    if not 0.0 <= t.near_fraction <= 1.0:
+        raise ConfigError("train.near_fraction must be in [0, 1]")
+
+
+def load_config(path: Path | None) -> RunConfig:
+    """The default config, overridden by the JSON file at `path`; checked."""
+    if path is None:
+        config = RunConfig()
+    else:
+        try:
+            raw = json.loads(Path(path).read_text())
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{path}: not a readable JSON config ({exc})") from exc
+        config = from_dict(RunConfig, raw, str(path))
+    check_config(config)
+    return config
+
+
+def smoke_config(
+    steps: tuple[int, int, int, int] = (20, 60, 40, 20), checkpoint_every: int = 20
+) -> RunConfig:
+    """A seconds-long run of every stage with tiny networks: for tests and smoke checks, not for quality."""
+    tiny = NetConfig(width=32, depth=2, octaves=2)
+    stages = tuple(
+        replace(stage, steps=n, lr=2e-3, lr_final=2e-4)
+        for stage, n in zip(default_stages(), steps, strict=True)
+    )
+    return RunConfig(
+        model=ModelConfig(
+            skinning=tiny, displacement=tiny, sdf=NetConfig(width=64, depth=3, octaves=4), normals=tiny
+        ),
+        train=TrainConfig(
+            frames_per_step=2,
+            points_per_frame=256,
+            surface_points_per_frame=64,
+            body_points_per_frame=128,
+            box_points_per_frame=64,
+            box_samples=1024,
+            checkpoint_every=checkpoint_every,
+            log_every=5,
+            stages=stages,
+        ),
+    )

@@ -1,0 +1,226 @@
+"""The training frames of a subject in memory, and random batches drawn from them.
+
+Per frame the SDF samples are split by σ into near (σ = 0.01) and far (σ = 0.1) sets, each
+truncated to the smallest count over the frames so that frames stack into one tensor. To these
+the loader adds "box" samples: points uniform in the box the mesher will query (posed joints'
+box grown by the bounds margin) with their signed distance to the scan, so that free space far
+from the surface, which the σ-samples hardly reach, is supervised too (no ghost surfaces).
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ngif_train.body.body_model import BodyModel
+from ngif_train.body.skeleton import Skeleton
+from ngif_train.data.errors import DataError
+from ngif_train.data.layout import SubjectDir
+from ngif_train.data.samples import SIGMAS, FrameSamples
+from ngif_train.data.sdf import signed_distance
+from ngif_train.model.config import ConfigError
+from ngif_train.model.nearest_weights import NearestBody
+from ngif_train.training.config import RunConfig, TrainConfig
+
+_FK_TOLERANCE = 1e-4  # m: stored joint transforms vs the body's forward kinematics
+
+
+@dataclass
+class Batch:
+    """One training step's data; `points` are the SDF samples followed by the surface points."""
+
+    pose: torch.Tensor  # (B, 72)
+    betas: torch.Tensor  # (B, 10)
+    transl: torch.Tensor  # (B, 3)
+    points: torch.Tensor  # (B, N, 3)
+    sdf: torch.Tensor  # (B, N)
+    normals: torch.Tensor  # (B, N, 3)
+    near_weights: torch.Tensor | None  # (B, N, 24) nearest-body weights of `points`
+    body_points: torch.Tensor  # (B, K, 3)
+    body_weights: torch.Tensor  # (B, K, 24)
+
+
+class _PointSet:
+    """Stacked per-frame point arrays (F, M, ...) with the nearest-body vertex of each point."""
+
+    def __init__(self, arrays: dict[str, list[np.ndarray]]) -> None:
+        count = min(len(a) for a in arrays["points"])
+        self.count = count
+        self.arrays = {k: torch.from_numpy(np.stack([a[:count] for a in v])) for k, v in arrays.items()}
+
+    def take(self, frames: torch.Tensor, k: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
+        index = torch.randint(self.count, (len(frames), k), generator=generator)
+        rows = frames[:, None]
+        return {name: a[rows, index] for name, a in self.arrays.items()}
+
+
+class TrainingData:
+    """All training frames of one subject (the motions of its split's "train" part)."""
+
+    def __init__(
+        self,
+        subject: SubjectDir,
+        frame_ids: tuple[str, ...],
+        body: BodyModel,
+        nearest: bool,
+        train: TrainConfig,
+    ) -> None:
+        self.subject = subject
+        self.frame_ids = frame_ids
+        self.body = body
+        self.nearest = nearest
+        groups: dict[str, dict[str, list[np.ndarray]]] = {g: {} for g in ("near", "far", "surface", "body")}
+        pose, betas, transl, joints, transforms = [], [], [], [], []
+        for frame_id in frame_ids:
+            s = FrameSamples.load(subject.sample_path(frame_id))
+            near = np.isclose(s.sigma, SIGMAS[0])
+            lookup = NearestBody(body, s.pose, s.transl) if nearest else None
+            sets = {
+                "near": (s.points[near], s.sdf[near], s.sdf_normals[near]),
+                "far": (s.points[~near], s.sdf[~near], s.sdf_normals[~near]),
+                "surface": (s.surface_points, np.zeros(len(s.surface_points), np.float32), s.surface_normals),
+            }
+            for name, (p, d, n) in sets.items():
+                _append(groups[name], points=p, sdf=d, normals=n)
+                if lookup is not None:
+                    _append(groups[name], vertex=lookup.indices(p))
+            _append(groups["body"], points=s.body_points, weights=s.body_weights)
+            pose.append(s.pose), betas.append(s.betas), transl.append(s.transl)
+            joints.append(s.joints), transforms.append(s.transforms)
+        for name, group in groups.items():
+            if min(len(a) for a in group["points"]) == 0:
+                raise DataError(f"{subject.root}: a training frame has no {name} samples")
+        self.sets = {name: _PointSet(group) for name, group in groups.items()}
+        self.pose = torch.from_numpy(np.stack(pose))
+        self.betas = torch.from_numpy(np.stack(betas))
+        self.transl = torch.from_numpy(np.stack(transl))
+        self.joints = torch.from_numpy(np.stack(joints))
+        self.transforms = torch.from_numpy(np.stack(transforms))
+        self.vertex_weights = torch.from_numpy(body.weights.astype(np.float32))
+        self.bounds_margin = self._surface_excursion() + train.bounds_pad
+        if train.box_samples:
+            self.sets["box"] = self._box_samples(train.box_samples, train.seed)
+
+    def _surface_excursion(self) -> float:
+        """Largest distance (m) by which a training surface point leaves its frame's joint box."""
+        surface = self.sets["surface"].arrays["points"]
+        low, high = self.joints.amin(1, keepdim=True), self.joints.amax(1, keepdim=True)
+        return float(torch.maximum(low - surface, surface - high).amax().clamp_min(0.0))
+
+    def _box_samples(self, count: int, seed: int) -> _PointSet:
+        """`count` points per frame uniform in the meshing box, with the scan's SDF and normals."""
+        group: dict[str, list[np.ndarray]] = {}
+        for i, frame_id in enumerate(self.frame_ids):
+            rng = np.random.default_rng([seed, i])
+            low = self.joints[i].amin(0).numpy() - self.bounds_margin
+            high = self.joints[i].amax(0).numpy() + self.bounds_margin
+            points = rng.uniform(low, high, size=(count, 3))
+            sdf, normals = signed_distance(points, self.subject.read_scan(frame_id))
+            _append(
+                group,
+                points=points.astype(np.float32),
+                sdf=sdf.astype(np.float32),
+                normals=normals.astype(np.float32),
+            )
+            if self.nearest:
+                lookup = NearestBody(
+                    self.body, self.pose[i].double().numpy(), self.transl[i].double().numpy()
+                )
+                _append(group, vertex=lookup.indices(points))
+        return _PointSet(group)
+
+    @classmethod
+    def load(cls, root: str | Path, config: RunConfig) -> "TrainingData":
+        """Read the subject at `root`; DataError/ConfigError (one line) when it cannot serve `config`."""
+        subject = SubjectDir(root)
+        if not subject.root.is_dir():
+            raise DataError(f"{subject.root}: data directory not found")
+        frame_ids = subject.frames("train")
+        if not frame_ids:
+            raise DataError(f"{subject.split_path}: the train motions have no frames")
+        missing = [f for f in frame_ids if not subject.sample_path(f).is_file()]
+        if missing:
+            raise DataError(
+                f"{subject.sample_path(missing[0])}: samples of {len(missing)} training frame(s) "
+                f"missing (run `ngif-data prepare {subject.root}`)"
+            )
+        nearest = config.model.skinning is None or any(s.losses.skinning_near for s in config.train.stages)
+        data = cls(subject, frame_ids, subject.read_body(), nearest, config.train)
+        data.check(config)
+        return data
+
+    def check(self, config: RunConfig) -> None:
+        """ConfigError if `config` asks for more than the data holds; DataError if the stored joint
+        transforms disagree with the body's kinematics."""
+        t = config.train
+        near = round(t.points_per_frame * t.near_fraction)
+        asks = (
+            ("frames_per_step", t.frames_per_step, len(self.frame_ids), "training frames"),
+            ("points_per_frame·near_fraction", near, self.sets["near"].count, "σ=0.01 samples per frame"),
+            (
+                "points_per_frame·(1−near_fraction)",
+                t.points_per_frame - near,
+                self.sets["far"].count,
+                "σ=0.1 samples per frame",
+            ),
+            (
+                "surface_points_per_frame",
+                t.surface_points_per_frame,
+                self.sets["surface"].count,
+                "surface points per frame",
+            ),
+            (
+                "body_points_per_frame",
+                t.body_points_per_frame,
+                self.sets["body"].count,
+                "body points per frame",
+            ),
+            ("box_points_per_frame", t.box_points_per_frame, t.box_samples, "box samples per frame"),
+        )
+        for name, want, have, what in asks:
+            if want > have:
+                raise ConfigError(f"train.{name} = {want} but the data has only {have} {what}")
+        joints, transforms = Skeleton(self.body.skeleton)(self.pose, self.betas, self.transl)
+        error = float(
+            torch.maximum((joints - self.joints).abs().amax(), (transforms - self.transforms).abs().amax())
+        )
+        if error > _FK_TOLERANCE:
+            raise DataError(
+                f"{self.subject.root}: stored joint transforms differ from the body's kinematics "
+                f"by {error:.2g} (samples prepared for another body?)"
+            )
+
+    def sample(self, config: RunConfig, generator: torch.Generator) -> Batch:
+        """A random batch: `frames_per_step` distinct frames, points drawn with replacement."""
+        t = config.train
+        frames = torch.randperm(len(self.frame_ids), generator=generator)[: t.frames_per_step]
+        near_k = round(t.points_per_frame * t.near_fraction)
+        parts = [
+            self.sets["near"].take(frames, near_k, generator),
+            self.sets["far"].take(frames, t.points_per_frame - near_k, generator),
+            self.sets["surface"].take(frames, t.surface_points_per_frame, generator),
+        ]
+        if t.box_points_per_frame:
+            parts.append(self.sets["box"].take(frames, t.box_points_per_frame, generator))
+        body = self.sets["body"].take(frames, t.body_points_per_frame, generator)
+
+        def cat(key: str) -> torch.Tensor:
+            return torch.cat([p[key] for p in parts], 1)
+
+        return Batch(
+            pose=self.pose[frames],
+            betas=self.betas[frames],
+            transl=self.transl[frames],
+            points=cat("points"),
+            sdf=cat("sdf"),
+            normals=cat("normals"),
+            near_weights=self.vertex_weights[cat("vertex").long()] if self.nearest else None,
+            body_points=body["points"],
+            body_weights=body["weights"],
+        )
+
+
+def _append(group: dict[str, list[np.ndarray]], **arrays: np.ndarray) -> None:
+    for key, value in arrays.items():
+        group.setdefault(key, []).append(value)

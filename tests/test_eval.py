@@ -1,0 +1,114 @@
+"""Ablation configs, `ngif-eval` on tiny trained models, and narrow-band meshing of a real model."""
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ngif_train.evaluation.ablations import ABLATIONS, ablation_config, variant
+from ngif_train.evaluation.cli import main
+from ngif_train.model.checkpoint import load_checkpoint
+from ngif_train.model.meshing import dense_values, grid_for_box, marching_cubes, narrow_band_values
+from ngif_train.model.reconstruct import sdf_function
+from ngif_train.training.config import RunConfig, smoke_config
+from ngif_train.training.trainer import open_run
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_subject: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Smoke-trained full model and ablation (a) on the tiny subject."""
+    root = tmp_path_factory.mktemp("runs")
+    config = smoke_config(steps=(20, 150, 60, 20))
+    return {
+        name: open_run(ablation_config(config, name), tiny_subject, root / name, resume=False).run(
+            progress=False
+        )
+        for name in ("full", "nearest_weights")
+    }
+
+
+def test_ablation_configs_switch_networks_off_and_keep_sdf_steps() -> None:
+    base = RunConfig()
+    sdf_steps = sum(s.steps for s in base.train.stages if "sdf" in s.train)
+    for name in ABLATIONS:
+        config = ablation_config(base, name)
+        assert variant(config.model) == name
+        assert sum(s.steps for s in config.train.stages if "sdf" in s.train) == sdf_steps
+    a = ablation_config(base, "nearest_weights")
+    assert a.model.skinning is None and a.model.displacement is None and a.model.normals is None
+    assert all(s.train == ("sdf",) for s in a.train.stages)
+    b = ablation_config(base, "no_displacement")
+    assert b.model.skinning is not None and b.model.displacement is None
+    assert b.train.stages[0].train == ("skinning",)
+
+
+def test_eval_cli_writes_tables_meshes_and_renders(
+    tiny_subject: Path, trained, tmp_path: Path, capsys
+) -> None:
+    out = tmp_path / "eval"
+    args = [
+        "--data",
+        str(tiny_subject),
+        "--out",
+        str(out),
+        "--resolution",
+        "32",
+        "--render",
+        "1",
+        "--no-progress",
+    ]
+    args += ["--model", str(trained["full"]), "--model", f"a={trained['nearest_weights']}"]
+    assert main(args) == 0
+    report = (out / "results.md").read_text()
+    assert "## (c) full model" in report and "## a" in report and "## Comparison" in report
+    assert "| kick | 2 |" in report
+    with open(out / "full" / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["frame"] for r in rows] == ["kick_000", "kick_001"]
+    assert all(0.0 <= float(r["iou"]) <= 1.0 for r in rows)
+    assert (out / "full" / "meshes" / "kick_000.ply").is_file()
+    assert (out / "a" / "meshes" / "kick_001.ply").is_file()
+    assert len(list((out / "renders").glob("*.png"))) == 1
+    assert "P2S (mm)" in capsys.readouterr().out
+
+
+def test_eval_cli_bad_inputs(tiny_subject: Path, tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    assert main(["--data", str(tiny_subject), "--out", str(tmp_path / "e"), "--model", str(bad)]) != 0
+    err = capsys.readouterr().err.strip()
+    assert "not a readable checkpoint" in err and len(err.splitlines()) == 1
+
+
+def test_poses_file_meshing(tiny_subject: Path, trained, tmp_path: Path) -> None:
+    poses = tmp_path / "moves.npz"
+    np.savez(poses, poses=np.zeros((2, 72)), trans=np.zeros((2, 3)))
+    out = tmp_path / "p"
+    args = [
+        "--data",
+        str(tiny_subject),
+        "--out",
+        str(out),
+        "--model",
+        str(trained["full"]),
+        "--poses",
+        str(poses),
+    ]
+    assert main([*args, "--resolution", "32", "--no-progress"]) == 0
+    assert sorted(p.name for p in (out / "full" / "poses").iterdir()) == ["moves_0000.ply", "moves_0001.ply"]
+
+
+def test_narrow_band_matches_dense_on_a_trained_model(tiny_subject: Path, trained) -> None:
+    checkpoint = load_checkpoint(trained["full"])
+    pose = np.zeros(72)
+    pose[[5, 8]] = 0.4, -0.4
+    sdf = sdf_function(checkpoint.model, pose, np.zeros(10), np.zeros(3))
+    low, high = checkpoint.info.posed_box(np.asarray(checkpoint.model.skeleton.rest_joints))
+    grid = grid_for_box(low, high, 64)
+    dense = marching_cubes(dense_values(sdf, grid), grid)
+    values, evaluated = narrow_band_values(sdf, grid, band=1.5)
+    band = marching_cubes(values, grid)
+    assert len(dense.faces) > 0 and evaluated < 0.8 * np.prod(grid.shape)
+    assert np.array_equal(dense.faces, band.faces)
+    assert np.allclose(dense.vertices, band.vertices, atol=1e-6)

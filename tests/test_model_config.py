@@ -1,0 +1,67 @@
+"""Typed configs: JSON round trip, strict parsing, consistency checks, FLOPs of the default model."""
+
+import json
+
+import pytest
+import torch
+from torch.utils.flop_counter import FlopCounterMode
+
+from ngif_train.body.mannequin import load_mannequin
+from ngif_train.model.config import ConfigError, ModelConfig, from_dict
+from ngif_train.model.flops import count_flops
+from ngif_train.model.neural_gif import NeuralGIF
+from ngif_train.training.config import RunConfig, check_config, load_config
+
+
+def test_run_config_json_round_trip_and_partial_override(tmp_path) -> None:
+    config = RunConfig()
+    assert from_dict(RunConfig, json.loads(config.to_json())) == config
+    path = tmp_path / "c.json"
+    sdf = {"width": 64, "depth": 2, "octaves": 3}
+    path.write_text(json.dumps({"model": {"sdf": sdf}, "train": {"seed": 3}}))
+    loaded = load_config(path)
+    assert loaded.model.sdf.width == 64 and loaded.train.seed == 3
+    assert loaded.model.skinning == ModelConfig().skinning
+
+
+@pytest.mark.parametrize(
+    ("raw", "message"),
+    [
+        ({"train": {"sede": 1}}, "unknown key(s) sede"),
+        ({"train": {"seed": "1"}}, "train.seed: expected int"),
+        ({"train": {"seed": True}}, "train.seed: expected int"),
+        ({"model": {"sdf": {"width": 0, "depth": 2, "octaves": 2}}}, "net sizes must be positive"),
+        ({"train": {"stages": []}}, "at least one stage"),
+        ({"model": {"normals": None}}, "trains normals, which the model config switches off"),
+    ],
+)
+def test_bad_configs_fail_with_one_line(tmp_path, raw: dict, message: str) -> None:
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(raw))
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_nan_in_config_is_rejected() -> None:
+    with pytest.raises(ConfigError, match="finite"):
+        from_dict(ModelConfig, {"base_frequency": float("nan")})
+
+
+def test_default_config_is_consistent() -> None:
+    check_config(RunConfig())
+
+
+def test_default_sdf_path_is_under_one_mflop_and_matches_a_flop_counter() -> None:
+    config = ModelConfig()
+    flops = count_flops(config)
+    assert flops.sdf_path <= 1_000_000
+    model = NeuralGIF(config, load_mannequin().skeleton)
+    n = 4096
+    with FlopCounterMode(display=False) as counter, torch.no_grad():
+        model.sdf(torch.randn(n, 3), torch.zeros(72), torch.zeros(10), torch.zeros(3))
+    measured = counter.get_total_flops() / n
+    assert abs(measured - flops.sdf_path) / flops.sdf_path < 0.01
+    with FlopCounterMode(display=False) as counter, torch.no_grad():
+        model.sdf_and_normals(torch.randn(n, 3), torch.zeros(72), torch.zeros(10), torch.zeros(3))
+    assert abs(counter.get_total_flops() / n - flops.with_normals) / flops.with_normals < 0.01

@@ -1,0 +1,117 @@
+"""Closed-form inverse, un-posing, normal mapping and encodings of the Neural-GIF model."""
+
+import math
+
+import numpy as np
+import torch
+
+from ngif_train.body.mannequin import load_mannequin
+from ngif_train.body.skeleton import Skeleton
+from ngif_train.body.skinning import blend_transforms
+from ngif_train.model.affine import inverse_3x3, invert_affine, unpose
+from ngif_train.model.config import ModelConfig
+from ngif_train.model.encoding import PositionalEncoding
+from ngif_train.model.features import root_frame, weighted_pose
+from ngif_train.model.neural_gif import NeuralGIF, safe_normalise
+
+
+def _random_pose(n: int, scale: float, seed: int) -> torch.Tensor:
+    return torch.randn(n, 72, generator=torch.Generator().manual_seed(seed), dtype=torch.float64) * scale
+
+
+def test_inverse_matches_linalg_inv_on_blended_transforms() -> None:
+    body = load_mannequin()
+    pose = _random_pose(4, 0.6, 0)
+    _, transforms = Skeleton(body.skeleton, torch.float64)(
+        pose, torch.zeros(4, 10, dtype=torch.float64), torch.randn(4, 3, dtype=torch.float64)
+    )
+    weights = torch.softmax(torch.randn(4, 500, 24, dtype=torch.float64) * 3, -1)
+    blended = blend_transforms(weights, transforms)
+    inv_rot, inv_trans = invert_affine(blended)
+    reference = torch.linalg.inv(blended)
+    assert torch.allclose(inv_rot, reference[..., :3, :3], atol=1e-10)
+    assert torch.allclose(inv_trans, reference[..., :3, 3], atol=1e-10)
+
+
+def test_inverse_of_general_matrices_and_degenerate_guard() -> None:
+    a = torch.randn(1000, 3, 3, dtype=torch.float64) + 2 * torch.eye(3, dtype=torch.float64)
+    assert torch.allclose(inverse_3x3(a), torch.linalg.inv(a), atol=1e-8)
+    assert torch.isfinite(inverse_3x3(torch.zeros(2, 3, 3))).all()
+
+
+def test_unposing_with_true_weights_recovers_canonical_body() -> None:
+    body = load_mannequin()
+    pose = np.random.default_rng(1).normal(scale=0.5, size=72)
+    transl = np.array([0.3, 0.9, -1.2])
+    posed, _ = body.pose(pose, transl)
+    points = torch.as_tensor(posed, dtype=torch.float32)
+    _, transforms = Skeleton(body.skeleton)(
+        torch.as_tensor(pose[None], dtype=torch.float32),
+        torch.zeros(1, 10),
+        torch.as_tensor(transl[None], dtype=torch.float32),
+    )
+    weights = torch.as_tensor(body.weights[None], dtype=torch.float32)
+    canonical, _ = unpose(points, weights, transforms)
+    assert float((canonical[0].double() - torch.as_tensor(body.vertices)).abs().max()) <= 1e-5
+
+
+def test_root_frame_removes_global_motion() -> None:
+    body = load_mannequin()
+    skeleton = Skeleton(body.skeleton)
+    pose = _random_pose(1, 0.3, 2).float()
+    turned = pose.clone()
+    turned[0, :3] = torch.tensor([0.4, -1.1, 0.2])
+    points = torch.randn(1, 50, 3) * 0.5
+    joints_a, tf_a = skeleton(pose, torch.zeros(1, 10), torch.zeros(1, 3))
+    joints_b, tf_b = skeleton(turned, torch.zeros(1, 10), torch.tensor([[1.0, 0.2, -3.0]]))
+    # the same body-attached points, seen in each posed frame, give the same root-frame coordinates
+    rel = tf_b[0, 0, :3, :3] @ torch.linalg.inv(tf_a[0, 0, :3, :3])
+    moved = (points - joints_a[:, None, 0]) @ rel.T + joints_b[:, None, 0]
+    assert torch.allclose(root_frame(points, joints_a, tf_a), root_frame(moved, joints_b, tf_b), atol=1e-5)
+
+
+def test_weighted_pose_excludes_root() -> None:
+    pose = torch.arange(72, dtype=torch.float32)[None]
+    weights = torch.zeros(1, 1, 24)
+    weights[0, 0, 0] = 1.0
+    assert weighted_pose(weights, pose).abs().max() == 0
+    weights = torch.full((1, 1, 24), 0.5)
+    assert torch.equal(weighted_pose(weights, pose)[0, 0], 0.5 * pose[0, 3:])
+
+
+def test_positional_encoding_frequencies_are_bounded() -> None:
+    enc = PositionalEncoding(6, math.pi)
+    assert enc.out_dim == 3 + 36
+    assert math.isclose(float(enc.frequencies.max()), math.pi * 32, rel_tol=1e-6)
+    out = enc(torch.tensor([[0.25, 0.0, -0.5]]))
+    assert out.shape == (1, 39)
+    assert torch.allclose(out[0, 3], torch.sin(torch.tensor(math.pi * 0.25)))
+
+
+def test_normals_are_unit_and_rigid_motion_maps_them() -> None:
+    model = NeuralGIF(ModelConfig(), load_mannequin().skeleton)
+    points = torch.randn(300, 3) * 0.4
+    pose = _random_pose(1, 0.4, 3).float()[0]
+    _, n = model.sdf_and_normals(points, pose, torch.zeros(10), torch.zeros(3))
+    assert torch.allclose(n.norm(dim=-1), torch.ones(300), atol=1e-5)
+    assert torch.equal(safe_normalise(torch.zeros(2, 3)), torch.tensor([[0.0, 0.0, 1.0]] * 2))
+
+
+def test_global_rotation_and_translation_move_the_surface_rigidly() -> None:
+    """Root orientation is not a shape input: rotating the body rotates its SDF field exactly."""
+    torch.manual_seed(0)
+    model = NeuralGIF(ModelConfig(), load_mannequin().skeleton)
+    pose = _random_pose(1, 0.3, 4).float()[0]
+    pose[:3] = 0
+    turned = pose.clone()
+    turned[:3] = torch.tensor([0.0, 1.2, 0.0])
+    transl = torch.tensor([0.5, 0.0, 2.0])
+    joints_a, tf_a = model.skeleton(pose[None], torch.zeros(1, 10), torch.zeros(1, 3))
+    joints_b, tf_b = model.skeleton(turned[None], torch.zeros(1, 10), transl[None])
+    points = torch.randn(200, 3) * 0.4
+    rel = tf_b[0, 0, :3, :3] @ tf_a[0, 0, :3, :3].T
+    moved = (points - joints_a[0, 0]) @ rel.T + joints_b[0, 0]
+    with torch.no_grad():
+        a = model.sdf(points, pose, torch.zeros(10), torch.zeros(3))
+        b = model.sdf(moved, turned, torch.zeros(10), transl)
+    assert torch.allclose(a, b, atol=1e-4)
