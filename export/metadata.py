@@ -1,0 +1,63 @@
+"""The `metadata_props` of an exported graph: everything the server needs beside the graph itself."""
+
+import hashlib
+import json
+from pathlib import Path
+
+import onnx
+
+from ngif_train import __version__
+from ngif_train.body.skeleton import JOINT_NAMES
+from ngif_train.model.checkpoint import Checkpoint
+
+FORMAT = "1"
+CONVENTIONS = {
+    "units": "metres",
+    "up": "+y",
+    "facing": "+z in the zero pose",
+    "pose": "72 SMPL axis-angle values (radians), 24 joints in SMPL order, root first",
+    "betas": "10 shape coefficients",
+    "transl": "3, added to the root joint (metres)",
+    "sdf": "signed distance in metres, negative inside",
+    "normals": "posed world space, unit length",
+}
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def graph_metadata(checkpoint: Checkpoint, checkpoint_path: Path, outputs: tuple[str, ...]) -> dict[str, str]:
+    """The metadata of a graph exported from `checkpoint` (all values are strings, JSON where structured)."""
+    info = checkpoint.info
+    return {
+        "ngif.version": __version__,
+        "ngif.format": FORMAT,
+        "ngif.config": json.dumps(checkpoint.config, sort_keys=True),
+        "ngif.checkpoint_sha256": file_sha256(checkpoint_path),
+        "ngif.conventions": json.dumps(CONVENTIONS, sort_keys=True),
+        "ngif.joint_names": json.dumps(list(JOINT_NAMES)),
+        "ngif.canonical_bounds": json.dumps([list(info.canonical_bounds[0]), list(info.canonical_bounds[1])]),
+        "ngif.bounds_margin": repr(float(info.bounds_margin)),
+        "ngif.default_betas": json.dumps(list(info.betas)),
+        "ngif.outputs": json.dumps(list(outputs)),
+        "ngif.provenance": json.dumps(info.provenance, sort_keys=True, default=str),
+    }
+
+
+def set_metadata(model: onnx.ModelProto, metadata: dict[str, str]) -> None:
+    """Replace the model's metadata_props with `metadata`."""
+    del model.metadata_props[:]
+    for key, value in metadata.items():
+        model.metadata_props.add(key=key, value=value)
+
+
+def read_metadata(path: Path) -> dict[str, str]:
+    """The metadata_props of an .onnx file."""
+    model = onnx.load(str(path), load_external_data=False)
+    return {p.key: p.value for p in model.metadata_props}

@@ -1,0 +1,128 @@
+"""Parity of an exported graph with the torch model, on random points around the body in several poses."""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import onnxruntime as ort
+import torch
+
+from ngif_export.graph import ServingGraph
+from ngif_train.body.skinning import blend_transforms
+from ngif_train.model.checkpoint import Checkpoint
+
+SDF_TOLERANCE = 1e-4  # metres
+ANGLE_TOLERANCE_DEG = 0.1
+# Points whose blended transform Σ wᵢBᵢ is nearly singular (opposed rotations blended, as in extreme
+# poses far from the body) are compared only for finiteness: there un-posing amplifies float32
+# round-off so much that torch in float32 and in float64 differ by decimetres, whatever runs it.
+MIN_ABS_DET = 0.05
+
+
+class ParityError(ValueError):
+    """The graph disagrees with the torch model; the message says where and by how much."""
+
+
+@dataclass(frozen=True)
+class ParityReport:
+    """Largest disagreements over all poses and points."""
+
+    poses: int
+    points_per_pose: int
+    max_sdf_error: float
+    max_normal_angle_deg: float | None  # None for an SDF-only graph
+    worst_pose: str
+    ill_conditioned: dict[str, float]  # per pose: share of points with |det Σ wᵢBᵢ| < MIN_ABS_DET
+
+
+def parity_poses(seed: int = 0) -> dict[str, np.ndarray]:
+    """Named poses (72,): rest, everyday, lively, wide, extreme (every joint far), upside down."""
+    rng = np.random.default_rng(seed)
+    upside_down = np.zeros(72)
+    upside_down[:3] = [np.pi * 0.97, 0.0, 0.0]
+    return {
+        "zero": np.zeros(72),
+        "moderate": rng.normal(0, 0.25, 72),
+        "lively": rng.normal(0, 0.4, 72),
+        "wide": rng.normal(0, 0.6, 72),
+        "extreme": rng.uniform(-np.pi, np.pi, 72),
+        "upside_down": upside_down,
+    }
+
+
+def session(path: Path, threads: int = 2) -> ort.InferenceSession:
+    """A CPU onnxruntime session on `path`."""
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = threads
+    return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angles (degrees) between rows of a and b, accurate for tiny angles."""
+    a, b = a.astype(np.float64), b.astype(np.float64)
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), (a * b).sum(-1)))
+
+
+def _blend_det(graph: ServingGraph, feeds: dict[str, np.ndarray]) -> np.ndarray:
+    """det of the blended 3×3 Σ wᵢRᵢ per point, from the torch model's own weights."""
+    pts, pose, betas, transl = (
+        torch.as_tensor(feeds[k])[None] for k in ("points", "pose", "betas", "transl")
+    )
+    _, transforms = graph.model.skeleton(pose, betas, transl)
+    weights = graph.model.query(pts, pose, betas, transl).weights
+    return torch.linalg.det(blend_transforms(weights, transforms)[0, :, :3, :3]).numpy()
+
+
+def check_parity(
+    path: Path, checkpoint: Checkpoint, *, points_per_pose: int = 10_000, seed: int = 0
+) -> ParityReport:
+    """Compare the graph at `path` with the torch model; ParityError past the tolerances."""
+    sess = session(path)
+    outputs = [o.name for o in sess.get_outputs()]
+    graph = ServingGraph(checkpoint.model.float().eval(), normals="normals" in outputs)
+    betas = np.asarray(checkpoint.info.betas, dtype=np.float32)
+    rng = np.random.default_rng(seed)
+    max_sdf, max_angle, worst, worst_score, ill = 0.0, 0.0, "", -1.0, {}
+    for name, pose in parity_poses(seed).items():
+        pose32 = pose.astype(np.float32)
+        transl = rng.normal(0, 0.5, 3).astype(np.float32)
+        with torch.no_grad():
+            tensors = [torch.as_tensor(x)[None] for x in (pose32, betas, transl)]
+            joints = graph.model.skeleton(*tensors)[0][0].numpy()
+        low, high = checkpoint.info.posed_box(joints)
+        points = rng.uniform(low, high, (points_per_pose, 3)).astype(np.float32)
+        feeds = {"points": points, "pose": pose32, "betas": betas, "transl": transl}
+        got = dict(zip(outputs, sess.run(outputs, feeds), strict=True))
+        with torch.no_grad():
+            ref = dict(
+                zip(outputs, (t.numpy() for t in graph(*map(torch.as_tensor, feeds.values()))), strict=True)
+            )
+            good = np.abs(_blend_det(graph, feeds)) >= MIN_ABS_DET
+        ill[name] = float(1.0 - good.mean())
+        sdf_err = float(np.abs(got["sdf"] - ref["sdf"])[good].max(initial=0.0))
+        angle = (
+            float(angle_deg(got["normals"], ref["normals"])[good].max(initial=0.0))
+            if "normals" in got
+            else 0.0
+        )
+        finite = all(np.isfinite(v).all() for v in got.values())
+        if not (finite and np.abs(got["joints"] - ref["joints"]).max() <= 1e-4):
+            raise ParityError(f"{path}: pose {name!r}: non-finite outputs or joints disagree")
+        max_sdf, max_angle = max(max_sdf, sdf_err), max(max_angle, angle)
+        score = sdf_err / SDF_TOLERANCE + angle / ANGLE_TOLERANCE_DEG
+        if score > worst_score:
+            worst, worst_score = name, score
+    report = ParityReport(
+        poses=len(parity_poses(seed)),
+        points_per_pose=points_per_pose,
+        max_sdf_error=max_sdf,
+        max_normal_angle_deg=max_angle if "normals" in outputs else None,
+        worst_pose=worst,
+        ill_conditioned=ill,
+    )
+    if report.max_sdf_error > SDF_TOLERANCE or (report.max_normal_angle_deg or 0.0) > ANGLE_TOLERANCE_DEG:
+        raise ParityError(
+            f"{path}: graph disagrees with the torch model (max |Δsdf| {report.max_sdf_error:.2e} m, "
+            f"max normal angle {report.max_normal_angle_deg or 0:.3f}°, worst pose {report.worst_pose!r})"
+        )
+    return report

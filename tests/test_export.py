@@ -1,0 +1,141 @@
+"""ONNX export: parity with torch, dynamic N, standard ops only, metadata, Triton config, bad input."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import onnx
+import pytest
+import torch
+
+from ngif_export.metadata import file_sha256, read_metadata
+from ngif_export.parity import check_parity, parity_poses, session
+from ngif_export.triton import graph_signature, parse_config
+from ngif_train.model.checkpoint import load_checkpoint
+from ngif_train.training.config import smoke_config
+from ngif_train.training.trainer import open_run
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_subject: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny model trained for real on the tiny subject: its checkpoint path."""
+    run = tmp_path_factory.mktemp("export_run")
+    return open_run(smoke_config(), tiny_subject, run, resume=False).run(progress=False)
+
+
+def _export(ckpt: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
+    exe = Path(sys.executable).with_name("ngif-export")
+    return subprocess.run(
+        [str(exe), str(ckpt), str(out), *extra], capture_output=True, text=True, timeout=600
+    )
+
+
+@pytest.fixture(scope="module")
+def exported(trained: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
+    out = tmp_path_factory.mktemp("onnx") / "model.onnx"
+    triton = out.parent / "triton"
+    r = _export(trained, out, "--triton", str(triton))
+    assert r.returncode == 0, r.stderr
+    return out, triton, r.stdout
+
+
+def test_cli_reports_what_it_wrote(exported) -> None:
+    out, _, stdout = exported
+    assert f"wrote {out}" in stdout and "outputs: sdf, normals, joints" in stdout
+    assert "parity vs torch on 6 poses × 10000 points" in stdout
+
+
+def test_parity_with_torch_on_many_points_and_poses(exported, trained: Path) -> None:
+    report = check_parity(exported[0], load_checkpoint(trained), points_per_pose=10_000, seed=1)
+    assert report.points_per_pose >= 10_000
+    assert sum(share < 0.1 for share in report.ill_conditioned.values()) >= 5  # ≥ 5 poses compared in full
+    assert report.max_sdf_error <= 1e-4 and report.max_normal_angle_deg <= 0.1
+
+
+@pytest.mark.parametrize("n", [1, 7, 100_000])
+def test_dynamic_point_count(exported, trained: Path, n: int) -> None:
+    model = load_checkpoint(trained).model.float().eval()
+    rng = np.random.default_rng(n)
+    feeds = {
+        "points": rng.uniform(-1, 1, (n, 3)).astype(np.float32),
+        "pose": (parity_poses()["moderate"]).astype(np.float32),
+        "betas": np.zeros(10, np.float32),
+        "transl": np.array([0.1, 0.0, -0.2], np.float32),
+    }
+    sdf, normals, joints = session(exported[0]).run(None, feeds)
+    assert sdf.shape == (n,) and normals.shape == (n, 3) and joints.shape == (24, 3)
+    with torch.no_grad():
+        ref_sdf, _ = model.sdf_and_normals(*(torch.as_tensor(v) for v in feeds.values()))
+    good = np.abs(ref_sdf.numpy()) < 10  # finite everywhere; compare where un-posing is tame
+    assert np.isfinite(sdf).all() and np.allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)
+    assert np.abs(sdf - ref_sdf.numpy())[good].max() <= 1e-4
+
+
+def test_graph_is_standard_onnx_only(exported) -> None:
+    model = onnx.load(str(exported[0]))
+    onnx.checker.check_model(model, full_check=True)
+    assert {node.domain for node in model.graph.node} <= {"", "ai.onnx"}
+    assert [o.domain for o in model.opset_import] in ([""], ["ai.onnx"])
+    assert {"Inverse", "Det"}.isdisjoint(node.op_type for node in model.graph.node)
+    assert [i.name for i in model.graph.input] == ["points", "pose", "betas", "transl"]
+
+
+def test_metadata_round_trips(exported, trained: Path) -> None:
+    meta = read_metadata(exported[0])
+    ck = load_checkpoint(trained)
+    assert meta["ngif.format"] == "1" and meta["ngif.checkpoint_sha256"] == file_sha256(trained)
+    assert json.loads(meta["ngif.config"]) == json.loads(json.dumps(ck.config))
+    assert json.loads(meta["ngif.canonical_bounds"]) == [list(b) for b in ck.info.canonical_bounds]
+    assert float(meta["ngif.bounds_margin"]) == ck.info.bounds_margin
+    assert len(json.loads(meta["ngif.joint_names"])) == 24
+    assert json.loads(meta["ngif.outputs"]) == ["sdf", "normals", "joints"]
+    assert "negative inside" in json.loads(meta["ngif.conventions"])["sdf"]
+
+
+def test_triton_repository_matches_the_graph(exported) -> None:
+    out, triton, _ = exported
+    config = parse_config((triton / "ngif" / "config.pbtxt").read_text())
+    assert config.name == "ngif" and config.platform == "onnxruntime_onnx"
+    assert (triton / "ngif" / "1" / "model.onnx").read_bytes() == out.read_bytes()
+    signature = graph_signature(out)
+    from tritonclient.grpc import model_config_pb2 as pb
+
+    for kind, entries in (("input", config.input), ("output", config.output)):
+        got = [(e.name, pb.DataType.Name(e.data_type), list(e.dims)) for e in entries]
+        assert got == signature[kind]
+    assert [e.name for e in config.output] == ["sdf", "normals", "joints"]
+    assert list(config.input[0].dims) == [-1, 3]
+
+
+def test_sdf_only_graph_matches_the_full_one(exported, trained: Path, tmp_path: Path) -> None:
+    out = tmp_path / "sdf.onnx"
+    r = _export(trained, out, "--sdf-only", "--parity-points", "2000")
+    assert r.returncode == 0, r.stderr
+    sdf_sess, full = session(out), session(exported[0])
+    assert [o.name for o in sdf_sess.get_outputs()] == ["sdf", "joints"]
+    feeds = {
+        "points": np.random.default_rng(0).uniform(-1, 1, (500, 3)).astype(np.float32),
+        "pose": parity_poses()["wide"].astype(np.float32),
+        "betas": np.zeros(10, np.float32),
+        "transl": np.zeros(3, np.float32),
+    }
+    assert np.allclose(sdf_sess.run(["sdf"], feeds)[0], full.run(["sdf"], feeds)[0], atol=1e-6)
+
+
+@pytest.mark.parametrize("kind", ["missing", "truncated", "foreign", "wrong suffix"])
+def test_bad_checkpoints_fail_cleanly(trained: Path, tmp_path: Path, kind: str) -> None:
+    ckpt = tmp_path / "ck.pt"
+    out = tmp_path / "out.onnx"
+    if kind == "truncated":
+        ckpt.write_bytes(trained.read_bytes()[:5000])
+    elif kind == "foreign":
+        torch.save({"state_dict": {}}, ckpt)
+    elif kind == "wrong suffix":
+        ckpt, out = trained, tmp_path / "out.txt"
+    r = _export(ckpt, out)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ngif-export: error:"), r.stderr
+    assert list(tmp_path.iterdir()) == ([ckpt] if ckpt.exists() and ckpt.parent == tmp_path else [])
