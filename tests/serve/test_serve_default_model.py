@@ -1,0 +1,65 @@
+"""The bundled default model (a real trained Neural-GIF): it serves, and extraction loses no surface."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from fake_model import POSES
+from serve_helpers import ServerProcess, animate, call, validate_glb
+from test_serve_extraction import components, dense_mesh, field_fn, plan_for
+
+from ngif_serve.extraction import sample_sdf
+from ngif_serve.meshing import extract_mesh
+from ngif_serve.model_file import read_model
+from ngif_serve.runtime import Body, ModelRuntime
+from ngif_serve.settings import Settings, default_model_path
+
+
+@pytest.fixture(scope="module")
+def runtime() -> ModelRuntime:
+    path = default_model_path()
+    assert path.is_file(), f"{path} missing: export the default model (README)"
+    model, info = read_model(path)
+    return ModelRuntime(model, info, threads=2, chunk_points=65536)
+
+
+@pytest.mark.parametrize("pose", ["t_pose", "a_pose", "walk"])
+def test_sparse_equals_dense_on_the_real_model(runtime: ModelRuntime, pose: str) -> None:
+    """Poses like the training motions. A learned SDF is no true distance: |∇sdf| reaches tens near
+    its small spurious fragments (docs/api.md), so far outside training a band may miss those."""
+    body = Body.of(POSES[pose], [0.0] * 10, [0.0, 0.0, 0.0])
+    plan = plan_for(runtime, body, 96)
+    sdf = field_fn(runtime, body)
+    bound = Settings().band_lipschitz  # as the server runs it
+    field = sample_sdf(plan, sdf, bound, fine_lipschitz=bound)
+    sparse = extract_mesh(plan, field.values, field.cell_mask)
+    dense = dense_mesh(plan, sdf)
+    assert field.queries < plan.node_count / 2  # at 96³ only one coarse level; bench/ measures 256³
+    assert components(sparse) == components(dense)
+    a = trimesh.Trimesh(sparse.vertices, sparse.faces)
+    b = trimesh.Trimesh(dense.vertices, dense.faces)
+    assert abs(a.volume - b.volume) <= 1e-3 * b.volume  # same enclosed volume: mesh IoU ≥ 0.999
+    assert len(sparse.faces) == len(dense.faces)
+
+
+@pytest.mark.slow
+def test_default_model_serves_a_clothed_body(tmp_path: Path) -> None:
+    srv = ServerProcess(tmp_path)  # no --model: the bundled one
+    try:
+        assert call(srv.port, "GET", "/v2/models/ngif").json()["name"] == "ngif"
+        for pose in ("a_pose", "walk"):
+            reply = animate(srv.port, POSES[pose], resolution=128)
+            assert reply.status == 200, reply.body[:300]
+            mesh = trimesh.load(io.BytesIO(reply.body), file_type="glb", force="mesh")
+            height = np.ptp(mesh.vertices[:, 1])
+            assert len(mesh.vertices) > 5000 and 1.3 < height < 2.2, (len(mesh.vertices), height)
+            path = tmp_path / f"{pose}.glb"
+            path.write_bytes(reply.body)
+            report = validate_glb(path)
+            assert report["errors"] == 0, report["messages"]
+    finally:
+        srv.stop()
