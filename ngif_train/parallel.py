@@ -2,9 +2,12 @@
 
 import multiprocessing as mp
 from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
+
+from ngif_train.atomic import remove_stale_temporaries
 
 
 def run_parallel(
@@ -40,3 +43,29 @@ def run_parallel(
         return results
     finally:
         bar.close()
+
+
+def complete_frames(
+    fn: Callable[[str], Any],
+    frame_ids: Sequence[str],
+    output_of: Callable[[str], Path],
+    *,
+    workers: int,
+    desc: str,
+    initializer: Callable[..., None],
+    initargs: Iterable[Any],
+    progress: bool = True,
+) -> int:
+    """Resumable per-frame work: run `fn` on every frame whose output file does not exist yet.
+
+    Temporary files that a killed run left beside the outputs are removed first. Returns the
+    number of frames run.
+    """
+    folders = {output_of(f).parent for f in frame_ids}
+    for folder in folders:
+        remove_stale_temporaries(folder)
+    todo = [f for f in frame_ids if not output_of(f).is_file()]
+    run_parallel(
+        fn, todo, workers=workers, desc=desc, initializer=initializer, initargs=initargs, progress=progress
+    )
+    return len(todo)

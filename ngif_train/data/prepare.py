@@ -14,14 +14,13 @@ import numpy as np
 import torch
 import trimesh
 
-from ngif_train.atomic import remove_stale_temporaries
 from ngif_train.body.body_model import BodyModel
 from ngif_train.body.skeleton import NUM_BETAS, Skeleton
 from ngif_train.data.errors import DataError
 from ngif_train.data.layout import SubjectDir, read_mesh
 from ngif_train.data.samples import SIGMAS, FrameSamples
 from ngif_train.data.sdf import signed_distance
-from ngif_train.parallel import run_parallel
+from ngif_train.parallel import complete_frames
 
 
 @dataclass(frozen=True)
@@ -158,11 +157,10 @@ def prepare_subject(
             f"{subject.scan_path(missing[0])}: scan missing ({len(missing)} of {len(params)} "
             "frames in smpl_params.npz have no scan)"
         )
-    remove_stale_temporaries(subject.root / "samples")  # left by a killed run
-    todo = [f for f in params.frame_ids if not subject.sample_path(f).is_file()]
-    run_parallel(
+    written = complete_frames(
         _prepare_one,
-        todo,
+        params.frame_ids,
+        subject.sample_path,
         workers=workers,
         desc="prepare",
         initializer=_init_worker,
@@ -171,7 +169,7 @@ def prepare_subject(
     )
     return PrepareReport(
         frames=len(params),
-        written=len(todo),
+        written=written,
         seconds=time.perf_counter() - start,
         samples_per_frame=counts.surface + counts.near + counts.body,
     )

@@ -12,13 +12,12 @@ import numpy as np
 import torch
 
 from ngif_train import __version__
-from ngif_train.atomic import remove_stale_temporaries
 from ngif_train.body.body_model import BodyModel
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.data.errors import DataError
 from ngif_train.data.layout import Split, SubjectDir, SubjectParams
 from ngif_train.data.pose_file import read_pose_file
-from ngif_train.parallel import run_parallel
+from ngif_train.parallel import complete_frames
 from ngif_train.synth.garment import DressStyle, dress_mesh
 from ngif_train.synth.motions import MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS, motion_frames
 from ngif_train.synth.scan import body_parts, union_scan
@@ -167,15 +166,14 @@ def synthesize_subject(
             "frames": len(params),
         }
     )
-    remove_stale_temporaries(subject.root / "scans")  # left by a killed run
-    todo = [f for f in params.frame_ids if not subject.scan_path(f).is_file()]
-    run_parallel(
+    written = complete_frames(
         _synth_one,
-        todo,
+        params.frame_ids,
+        subject.scan_path,
         workers=workers,
         desc="synth",
         initializer=_init_worker,
         initargs=(str(subject.root), garment, seed),
         progress=progress,
     )
-    return SynthReport(frames=len(params), written=len(todo), seconds=time.perf_counter() - start)
+    return SynthReport(frames=len(params), written=written, seconds=time.perf_counter() - start)
