@@ -42,27 +42,29 @@ class PrepareReport:
     samples_per_frame: int
 
 
-def surface_samples(mesh: trimesh.Trimesh, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """n area-uniform points on `mesh` (N, 3) and their face normals (N, 3)."""
-    area = mesh.area_faces
+def _area_uniform(
+    vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """n area-uniform surface samples as (face index (N,), barycentric coordinates (N, 3))."""
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     face = rng.choice(len(area), size=n, p=area / area.sum())
     r1, r2 = rng.random(n), rng.random(n)
     s = np.sqrt(r1)
-    bary = np.stack([1 - s, s * (1 - r2), s * r2], 1)
-    tri = mesh.vertices[mesh.faces[face]]
-    return np.einsum("nk,nkc->nc", bary, tri), np.asarray(mesh.face_normals)[face]
+    return face, np.stack([1 - s, s * (1 - r2), s * r2], 1)
+
+
+def surface_samples(mesh: trimesh.Trimesh, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """n area-uniform points on `mesh` (N, 3) and their face normals (N, 3)."""
+    face, bary = _area_uniform(mesh.vertices, mesh.faces, n, rng)
+    return np.einsum("nk,nkc->nc", bary, mesh.vertices[mesh.faces[face]]), np.asarray(mesh.face_normals)[face]
 
 
 def body_samples(
     body: BodyModel, posed_vertices: np.ndarray, n: int, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
     """n points on the posed body surface (area-uniform in the canonical pose) with blended weights."""
-    canonical = trimesh.Trimesh(body.vertices, body.faces, process=False)
-    area = canonical.area_faces
-    face = rng.choice(len(area), size=n, p=area / area.sum())
-    r1, r2 = rng.random(n), rng.random(n)
-    s = np.sqrt(r1)
-    bary = np.stack([1 - s, s * (1 - r2), s * r2], 1)
+    face, bary = _area_uniform(body.vertices, body.faces, n, rng)
     corners = body.faces[face]
     points = np.einsum("nk,nkc->nc", bary, posed_vertices[corners])
     weights = np.einsum("nk,nkj->nj", bary, body.weights[corners])
