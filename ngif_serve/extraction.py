@@ -5,10 +5,11 @@ sign or any corner lies within the band ``|sdf| < L·diag/2`` (``L`` the assumed
 gradient norm: for ``|∇f| ≤ L`` a cell that holds surface always passes). Before its nodes are
 evaluated, a child cell is culled when some parent corner is farther from the surface than ``L``
 times its farthest distance to the child allows. The coarse active set is dilated by one cell.
-At the finest level children are culled with the tighter ``fine_lipschitz`` (1: exact for a
-true SDF), then the set is closed over the surface: any cell face with a sign change brings in
-the cell beyond it, until none is missing, so each surface component found is found whole. Those
-cells go to marching cubes; every node of them is evaluated, and no other.
+At the finest level children are culled with ``fine_lipschitz`` (``L`` unless given; 1 is exact
+for a true SDF, but learned fields reach steeper gradients), then the set is closed over the
+surface: any cell face with a sign change brings in the cell beyond it, until none is missing, so
+each surface component found is found whole. Those cells go to marching cubes; every node of them
+is evaluated, and no other.
 ``lipschitz=0, fine_lipschitz=0, close=False`` is the sign-change-only rule (misses thin parts).
 """
 
@@ -131,7 +132,11 @@ def _close_surface(sampler: _Sampler, cells: np.ndarray, corners: np.ndarray) ->
 
 
 def sample_sdf(
-    plan: GridPlan, sdf: SdfFn, lipschitz: float = 2.0, fine_lipschitz: float = 1.0, close: bool = True
+    plan: GridPlan,
+    sdf: SdfFn,
+    lipschitz: float = 2.0,
+    fine_lipschitz: float | None = None,
+    close: bool = True,
 ) -> SampledField:
     """Sample ``sdf`` at every node of every cell the surface may cross (see module docstring)."""
     sampler = _Sampler(plan, sdf)
@@ -147,7 +152,7 @@ def sample_sdf(
         stride //= 2
         sampler.begin_level()
         children = (2 * cells[:, None, :] + CORNERS[None]).reshape(-1, 3)
-        bound = fine_lipschitz if stride == 1 else lipschitz
+        bound = lipschitz if stride > 1 or fine_lipschitz is None else fine_lipschitz
         if bound > 0:
             # Octant o of a parent can hold surface only if every parent corner c is within
             # L · (farthest distance from c to the octant) of it.

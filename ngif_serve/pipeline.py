@@ -51,7 +51,7 @@ def animate(
             timer.add("grid_net", time.perf_counter() - start)
 
     with timer.stage("grid"):
-        field = sample_sdf(plan, sdf, lipschitz, fine_lipschitz=lipschitz)
+        field = sample_sdf(plan, sdf, lipschitz)
     deadline.check()
     with timer.stage("mc"):
         mesh = extract_mesh(plan, field.values, field.cell_mask)
