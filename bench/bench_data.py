@@ -8,24 +8,14 @@ process by default so the figures are per core; a GEMM yardstick makes machines 
 
 import argparse
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
+from yardstick import yardstick_line
 
 from ngif_train.data.prepare import SampleCounts, prepare_subject
 from ngif_train.synth.subject import synthesize_subject
-
-
-def gemm_gflops(n: int = 1024, repeats: int = 10) -> float:
-    """float32 GEMM throughput of this machine (torch, current thread count)."""
-    a, b = torch.randn(n, n), torch.randn(n, n)
-    a @ b
-    start = time.perf_counter()
-    for _ in range(repeats):
-        a @ b
-    return 2 * n**3 * repeats / (time.perf_counter() - start) / 1e9
 
 
 def main() -> None:
@@ -34,7 +24,7 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1: per-core figures)")
     args = p.parse_args()
     torch.set_num_threads(2)
-    print(f"GEMM yardstick: {gemm_gflops():.1f} GFLOP/s (fp32, 1024³, {torch.get_num_threads()} threads)")
+    print(yardstick_line())
     counts = SampleCounts()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp) / "bench"

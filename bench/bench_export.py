@@ -16,6 +16,7 @@ import numpy as np
 import onnx
 import onnxruntime as ort
 import torch
+from yardstick import yardstick_line
 
 from ngif_export.onnx_export import export_graph
 from ngif_serve.graph_cut import prune_to_outputs
@@ -33,12 +34,6 @@ def best_seconds(fn, repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - start)
     return min(times)
-
-
-def gemm_gflops(threads: int) -> float:
-    torch.set_num_threads(threads)
-    a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
-    return 2 * 1024**3 / best_seconds(lambda: a @ b, 10) / 1e9
 
 
 def main() -> None:
@@ -70,7 +65,7 @@ def main() -> None:
     feeds = {"points": points, "pose": pose, "betas": np.asarray(ck.info.betas, np.float32),
              "transl": np.zeros(3, np.float32)}  # fmt: skip
     tensors = [torch.as_tensor(v) for v in feeds.values()]
-    print(f"GEMM yardstick: {gemm_gflops(args.threads):.1f} GFLOP/s (fp32 1024³, {args.threads} threads)")
+    print(yardstick_line())
     versions = f"onnxruntime {ort.__version__}, torch {torch.__version__}"
     print(f"{CHUNK} points per call, best of {args.repeats}; {versions}")
     print(f"{'path':<22}{'onnxruntime pts/s':>20}{'torch eager pts/s':>20}{'ratio':>8}")

@@ -25,23 +25,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "serve"))
 from fake_model import POSES, write_fake_model
 from serve_helpers import ServerProcess, animate
+from yardstick import yardstick_line
 
 STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
-
-
-def gemm_yardstick(n: int = 2048, repeats: int = 5) -> tuple[float, float]:
-    """Best time of an n×n float32 matrix product, and its GFLOP/s."""
-    rng = np.random.default_rng(0)
-    a, b = rng.standard_normal((n, n), np.float32), rng.standard_normal((n, n), np.float32)
-    a @ b
-    best = min(_timed(lambda: a @ b) for _ in range(repeats))
-    return best, 2 * n**3 / best / 1e9
-
-
-def _timed(fn) -> float:
-    start = time.perf_counter()
-    fn()
-    return time.perf_counter() - start
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -98,8 +84,7 @@ def main() -> None:
     p.add_argument("--threads", default=None, help="server --threads (default: the server's)")
     args = p.parse_args()
 
-    seconds, gflops = gemm_yardstick()
-    print(f"GEMM yardstick: 2048³ float32 matmul (numpy) best {seconds * 1e3:.1f} ms = {gflops:.1f} GFLOP/s")
+    print(yardstick_line())
     with tempfile.TemporaryDirectory() as tmp:
         model = args.model
         if model is None:

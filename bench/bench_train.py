@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from yardstick import yardstick_line
 
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.model.flops import count_flops
@@ -55,6 +56,7 @@ def main() -> None:
     train += ["--threads", str(args.threads), "--no-progress"]
     if args.config:
         train += ["--config", str(args.config)]
+    print(yardstick_line())
     start = time.perf_counter()
     _run(train)
     wall = (time.perf_counter() - start) / 60
