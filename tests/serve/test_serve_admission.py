@@ -48,11 +48,13 @@ def test_full_queue_is_503_with_retry_after(slow_model: Path, tmp_path: Path) ->
 
 
 def test_deadline_is_504_running_or_queued(slow_model: Path, tmp_path: Path) -> None:
-    srv = ServerProcess(tmp_path, "--model", str(slow_model), "--max-inflight", "1", "--deadline-s", "2")
+    srv = ServerProcess(tmp_path, "--model", str(slow_model), "--max-inflight", "1", "--deadline-s", "0.5")
     try:
         running, first = in_background(srv.port, 256)
         srv.wait_metric("ngif_inflight", 1)
-        queued = animate(srv.port, POSES["a_pose"], resolution=64)
+        # The queued request is as heavy as the running one: it cannot finish in whatever slack
+        # remains of its own deadline once the first one has been cut off (a light one could).
+        queued = animate(srv.port, POSES["a_pose"], resolution=256)
         running.join(120)
         for reply in (first[0], queued):
             assert reply.status == 504 and reply.json()["error"]["code"] == "deadline_exceeded"
