@@ -21,7 +21,7 @@ LABELS = {
     "no_displacement": "(b) no f_def / f_norm",
 }
 _NEEDS = {
-    "skinning": ("skinning", "skinning_near", "canonical"),
+    "skinning": ("skinning", "skinning_free", "canonical"),
     "displacement": ("displacement",),
     "normals": ("normals",),
 }

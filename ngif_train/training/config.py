@@ -19,23 +19,23 @@ class LossWeights:
 
     sdf: L1 between predicted and true signed distance of the SDF samples and of surface points
     (distance 0); skinning: squared error of f_w's weights on body points, summed over joints;
-    skinning_near: the same on SDF samples more than `TrainConfig.near_margin` outside the surface,
-    against nearest-body weights (free space stays attached to the nearest body part, so it cannot
-    map into the canonical body and leave a ghost surface); canonical: squared
+    skinning_free: the same on every SDF, surface and box sample against the diffused body weights
+    (`ngif_train.model.diffused_weights`: smooth in the space around the body, so the space between
+    the legs blends both legs and loose clothing un-poses without tearing); canonical: squared
     distance between body points un-posed with f_w's and with the true weights; displacement:
     ‖Δp̄‖²; normals: 1 − nᵀn* on samples with |d*| < `TrainConfig.normal_band`.
     """
 
     sdf: float = 0.0
     skinning: float = 0.0
-    skinning_near: float = 0.0
+    skinning_free: float = 0.0
     canonical: float = 0.0
     displacement: float = 0.0
     normals: float = 0.0
 
     def drives_training(self) -> bool:
         """Whether some term that fits a network has a positive weight (‖Δp̄‖² alone only shrinks)."""
-        return any((self.sdf, self.skinning, self.skinning_near, self.canonical, self.normals))
+        return any((self.sdf, self.skinning, self.skinning_free, self.canonical, self.normals))
 
 
 @dataclass(frozen=True)
@@ -54,8 +54,8 @@ class StageConfig:
 
 def default_stages() -> tuple[StageConfig, ...]:
     """The paper's regime: f_w alone, then f_w + f_CSDF, then f_CSDF + f_def, then f_norm."""
-    skinning = LossWeights(skinning=1.0, skinning_near=1.0, canonical=1.0)
-    sdf = LossWeights(sdf=1.0, skinning=0.1, skinning_near=0.3, canonical=1.0)
+    skinning = LossWeights(skinning=1.0, skinning_free=1.0, canonical=1.0)
+    sdf = LossWeights(sdf=1.0, skinning=0.1, skinning_free=0.3, canonical=1.0)
     return (
         StageConfig("skinning", 1000, ("skinning",), 2e-3, 2e-4, skinning),
         StageConfig("sdf", 3000, ("skinning", "sdf"), 1e-3, 1e-4, sdf),
@@ -68,7 +68,7 @@ def default_stages() -> tuple[StageConfig, ...]:
             LossWeights(sdf=1.0, displacement=1.0),
             displacement=True,
         ),
-        StageConfig("normals", 400, ("normals",), 1e-3, 1e-4, LossWeights(normals=1.0), displacement=True),
+        StageConfig("normals", 1000, ("normals",), 1e-3, 1e-4, LossWeights(normals=1.0), displacement=True),
     )
 
 
@@ -85,7 +85,6 @@ class TrainConfig:
     box_points_per_frame: int = 256  # points uniform in the meshing box, with their SDF
     box_samples: int = 8192  # box points drawn per frame when the data is loaded (0: none)
     normal_band: float = 0.01  # δ (m): the normal loss uses samples with |d*| < δ
-    near_margin: float = 0.03  # m: skinning_near uses samples with d* > this (outside the clothing)
     bounds_pad: float = 0.05  # m added to the largest excursion of the surface from the joints' box
     checkpoint_every: int = 250
     log_every: int = 10
@@ -128,7 +127,7 @@ def check_config(config: RunConfig) -> None:
         if missing:
             raise ConfigError(f"{where}: trains {', '.join(missing)}, which the model config switches off")
         w = stage.losses
-        if (w.skinning or w.skinning_near or w.canonical) and "skinning" not in present:
+        if (w.skinning or w.skinning_free or w.canonical) and "skinning" not in present:
             raise ConfigError(f"{where}: skinning losses need the skinning network")
         if w.normals and "normals" not in present:
             raise ConfigError(f"{where}: the normal loss needs the normal network")

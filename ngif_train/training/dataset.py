@@ -5,6 +5,9 @@ truncated to the smallest count over the frames so that frames stack into one te
 the loader adds "box" samples: points uniform in the box the mesher will query (posed joints'
 box grown by the bounds margin) with their signed distance to the scan, so that free space far
 from the surface, which the σ-samples hardly reach, is supervised too (no ghost surfaces).
+
+Depending on the config, every point also carries the index of its nearest body vertex (the
+blend weights of ablation a) and its diffused body weights (the target of the `skinning_free` loss).
 """
 
 from dataclasses import dataclass
@@ -20,6 +23,7 @@ from ngif_train.data.layout import SubjectDir
 from ngif_train.data.samples import SIGMAS, FrameSamples
 from ngif_train.data.sdf import signed_distance
 from ngif_train.model.config import ConfigError
+from ngif_train.model.diffused_weights import DiffusedBody
 from ngif_train.model.nearest_weights import NearestBody
 from ngif_train.training.config import RunConfig, TrainConfig
 
@@ -36,13 +40,14 @@ class Batch:
     points: torch.Tensor  # (B, N, 3)
     sdf: torch.Tensor  # (B, N)
     normals: torch.Tensor  # (B, N, 3)
-    near_weights: torch.Tensor | None  # (B, N, 24) nearest-body weights of `points`
+    nearest_weights: torch.Tensor | None  # (B, N, 24) nearest-body weights of `points`
+    diffused_weights: torch.Tensor | None  # (B, N, 24) diffused body weights of `points`
     body_points: torch.Tensor  # (B, K, 3)
     body_weights: torch.Tensor  # (B, K, 24)
 
 
 class _PointSet:
-    """Stacked per-frame point arrays (F, M, ...) with the nearest-body vertex of each point."""
+    """Stacked per-frame point arrays (F, M, ...), each per-point attribute one array."""
 
     def __init__(self, arrays: dict[str, list[np.ndarray]]) -> None:
         count = min(len(a) for a in arrays["points"])
@@ -64,27 +69,26 @@ class TrainingData:
         frame_ids: tuple[str, ...],
         body: BodyModel,
         nearest: bool,
+        diffused: bool,
         train: TrainConfig,
     ) -> None:
         self.subject = subject
         self.frame_ids = frame_ids
         self.body = body
         self.nearest = nearest
+        self.diffused = diffused
         groups: dict[str, dict[str, list[np.ndarray]]] = {g: {} for g in ("near", "far", "surface", "body")}
         pose, betas, transl, joints, transforms = [], [], [], [], []
         for frame_id in frame_ids:
             s = FrameSamples.load(subject.sample_path(frame_id))
             near = np.isclose(s.sigma, SIGMAS[0])
-            lookup = NearestBody(body, s.pose, s.transl) if nearest else None
             sets = {
                 "near": (s.points[near], s.sdf[near], s.sdf_normals[near]),
                 "far": (s.points[~near], s.sdf[~near], s.sdf_normals[~near]),
                 "surface": (s.surface_points, np.zeros(len(s.surface_points), np.float32), s.surface_normals),
             }
             for name, (p, d, n) in sets.items():
-                _append(groups[name], points=p, sdf=d, normals=n)
-                if lookup is not None:
-                    _append(groups[name], vertex=lookup.indices(p))
+                _append(groups[name], points=p, sdf=d, normals=n, **self._weight_arrays(p, s.pose, s.transl))
             _append(groups["body"], points=s.body_points, weights=s.body_weights)
             pose.append(s.pose), betas.append(s.betas), transl.append(s.transl)
             joints.append(s.joints), transforms.append(s.transforms)
@@ -108,6 +112,17 @@ class TrainingData:
         low, high = self.joints.amin(1, keepdim=True), self.joints.amax(1, keepdim=True)
         return float(torch.maximum(low - surface, surface - high).amax().clamp_min(0.0))
 
+    def _weight_arrays(
+        self, points: np.ndarray, pose: np.ndarray, transl: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        """The per-point weight attributes the config needs: nearest vertex, diffused weights (fp16)."""
+        out = {}
+        if self.nearest:
+            out["vertex"] = NearestBody(self.body, pose, transl).indices(points)
+        if self.diffused:
+            out["diffused"] = DiffusedBody(self.body, pose, transl).weights(points).astype(np.float16)
+        return out
+
     def _box_samples(self, count: int, seed: int) -> _PointSet:
         """`count` points per frame uniform in the meshing box, with the scan's SDF and normals."""
         group: dict[str, list[np.ndarray]] = {}
@@ -122,12 +137,8 @@ class TrainingData:
                 points=points.astype(np.float32),
                 sdf=sdf.astype(np.float32),
                 normals=normals.astype(np.float32),
+                **self._weight_arrays(points, self.pose[i].double().numpy(), self.transl[i].double().numpy()),
             )
-            if self.nearest:
-                lookup = NearestBody(
-                    self.body, self.pose[i].double().numpy(), self.transl[i].double().numpy()
-                )
-                _append(group, vertex=lookup.indices(points))
         return _PointSet(group)
 
     @classmethod
@@ -145,8 +156,9 @@ class TrainingData:
                 f"{subject.sample_path(missing[0])}: samples of {len(missing)} training frame(s) "
                 f"missing (run `ngif-data prepare {subject.root}`)"
             )
-        nearest = config.model.skinning is None or any(s.losses.skinning_near for s in config.train.stages)
-        data = cls(subject, frame_ids, subject.read_body(), nearest, config.train)
+        nearest = config.model.skinning is None
+        diffused = any(s.losses.skinning_free for s in config.train.stages)
+        data = cls(subject, frame_ids, subject.read_body(), nearest, diffused, config.train)
         data.check(config)
         return data
 
@@ -215,7 +227,8 @@ class TrainingData:
             points=cat("points"),
             sdf=cat("sdf"),
             normals=cat("normals"),
-            near_weights=self.vertex_weights[cat("vertex").long()] if self.nearest else None,
+            nearest_weights=self.vertex_weights[cat("vertex").long()] if self.nearest else None,
+            diffused_weights=cat("diffused").float() if self.diffused else None,
             body_points=body["points"],
             body_weights=body["weights"],
         )

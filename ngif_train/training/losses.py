@@ -14,7 +14,7 @@ def step_losses(
     """Each loss term with a positive weight in `stage`, unweighted, keyed by its name."""
     w = stage.losses
     terms: dict[str, torch.Tensor] = {}
-    if w.sdf or w.normals or w.displacement or w.skinning_near:
+    if w.sdf or w.normals or w.displacement or w.skinning_free:
         _point_losses(model, batch, stage, train, terms)
     if w.skinning or w.canonical:
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
@@ -35,21 +35,21 @@ def _point_losses(
     if not (w.sdf or w.normals or w.displacement):  # f_w alone (stage 1)
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
         weights = model.blend_weights(batch.points, joints, transforms)
-        terms["skinning_near"] = _free_space_error(weights, batch, train.near_margin)
+        terms["skinning_free"] = _diffused_error(weights, batch)
         return
     q = model.query(
         batch.points,
         batch.pose,
         batch.betas,
         batch.transl,
-        weights=batch.near_weights if model.skinning is None else None,
+        weights=batch.nearest_weights if model.skinning is None else None,
         displacement=stage.displacement,
         normals=bool(w.normals),
     )
     if w.sdf:
         terms["sdf"] = (q.sdf - batch.sdf).abs().mean()
-    if w.skinning_near:
-        terms["skinning_near"] = _free_space_error(q.weights, batch, train.near_margin)
+    if w.skinning_free:
+        terms["skinning_free"] = _diffused_error(q.weights, batch)
     if w.displacement:
         delta = torch.zeros_like(q.canonical) if q.delta is None else q.delta
         terms["displacement"] = (delta**2).sum(-1).mean()
@@ -60,10 +60,8 @@ def _point_losses(
         terms["normals"] = ((1.0 - cosine) * band).sum() / band.sum().clamp_min(1.0)
 
 
-def _free_space_error(weights: torch.Tensor, batch: Batch, margin: float) -> torch.Tensor:
-    """Squared weight error against nearest-body weights on samples more than `margin` outside."""
-    if batch.near_weights is None:
-        raise ValueError("nearest-body weights were not loaded")
-    mask = (batch.sdf > margin).to(weights.dtype)
-    error = ((weights - batch.near_weights) ** 2).sum(-1)
-    return (error * mask).sum() / mask.sum().clamp_min(1.0)
+def _diffused_error(weights: torch.Tensor, batch: Batch) -> torch.Tensor:
+    """Squared weight error against the diffused body weights, summed over joints, mean over points."""
+    if batch.diffused_weights is None:
+        raise ValueError("diffused body weights were not loaded")
+    return ((weights - batch.diffused_weights) ** 2).sum(-1).mean()
