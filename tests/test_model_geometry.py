@@ -11,7 +11,7 @@ from ngif_train.body.skinning import blend_transforms
 from ngif_train.model.affine import inverse_3x3, invert_affine, unpose
 from ngif_train.model.config import ModelConfig
 from ngif_train.model.encoding import PositionalEncoding
-from ngif_train.model.features import root_frame, weighted_pose
+from ngif_train.model.features import joint_frames, root_frame, weighted_pose
 from ngif_train.model.neural_gif import NeuralGIF, safe_normalise
 
 
@@ -68,6 +68,23 @@ def test_root_frame_removes_global_motion() -> None:
     rel = tf_b[0, 0, :3, :3] @ torch.linalg.inv(tf_a[0, 0, :3, :3])
     moved = (points - joints_a[:, None, 0]) @ rel.T + joints_b[:, None, 0]
     assert torch.allclose(root_frame(points, joints_a, tf_a), root_frame(moved, joints_b, tf_b), atol=1e-5)
+
+
+def test_joint_frames_follow_each_bone() -> None:
+    """A point carried rigidly by bone j keeps its coordinates in joint j's frame whatever the pose."""
+    body = load_mannequin()
+    skeleton = Skeleton(body.skeleton)
+    rest_j, rest_tf = skeleton(torch.zeros(1, 72), torch.zeros(1, 10), torch.zeros(1, 3))
+    pose = _random_pose(1, 0.5, 3).float()
+    joints, tf = skeleton(pose, torch.zeros(1, 10), torch.tensor([[0.3, -0.2, 1.0]]))
+    rest_points = torch.randn(1, 20, 3) * 0.3
+    for j in (0, 5, 18):  # pelvis, right knee, left elbow
+        moved = rest_points @ tf[0, j, :3, :3].T + tf[0, j, :3, 3]  # carried by Bⱼ
+        a = joint_frames(rest_points, rest_j, rest_tf).reshape(1, 20, 24, 3)[:, :, j]
+        b = joint_frames(moved, joints, tf).reshape(1, 20, 24, 3)[:, :, j]
+        assert torch.allclose(a, b, atol=1e-5)
+    frames = joint_frames(rest_points, joints, tf).reshape(1, 20, 24, 3)
+    assert torch.allclose(frames[:, :, 0], root_frame(rest_points, joints, tf), atol=1e-6)
 
 
 def test_weighted_pose_excludes_root() -> None:

@@ -41,7 +41,8 @@ class ModelConfig:
 
     skinning: f_w (None: blend weights come from outside, e.g. the nearest body vertex, ablation a);
     displacement: f_def; sdf: f_CSDF; normals: f_norm; shape_displacement: the multi-subject
-    f_def-β(p̄, β), off by default (a single subject has one β).
+    f_def-β(p̄, β), off by default (a single subject has one β); skinning_frames: f_w's input adds
+    the point's coordinates in the 24 posed joint frames to its distances to the joints.
     """
 
     skinning: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=4, octaves=4))
@@ -49,6 +50,7 @@ class ModelConfig:
     sdf: NetConfig = field(default_factory=lambda: NetConfig(width=256, depth=4, octaves=6))
     normals: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=3, octaves=6))
     shape_displacement: NetConfig | None = None
+    skinning_frames: bool = False  # f_w also sees the point in every posed joint's frame
     base_frequency: float = math.pi  # rad/m of the lowest octave
     leaky_slope: float = 0.1
 

@@ -10,10 +10,11 @@ from dataclasses import dataclass
 from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS
 from ngif_train.model.config import ModelConfig, NetConfig
 from ngif_train.model.mlp import mlp_flops
-from ngif_train.model.neural_gif import POSE_COND_DIM
+from ngif_train.model.neural_gif import POSE_COND_DIM, skinning_cond_dim
 
 _BLEND = 2 * NUM_JOINTS * 16  # Σ wᵢBᵢ over 4×4 transforms
 _TRANSFORM = 2 * 9 + 2 * 9  # root-frame rotation of p and the un-posing 3×3 product
+_JOINT_FRAMES = 2 * 9 * NUM_JOINTS  # the point rotated into each joint frame (skinning_frames)
 
 
 @dataclass(frozen=True)
@@ -46,8 +47,8 @@ def count_flops(config: ModelConfig) -> FlopCount:
     """FLOPs per point of each network of `config` as a grid query runs it."""
     cond = POSE_COND_DIM + NUM_JOINTS
     return FlopCount(
-        skinning=_net(config.skinning, NUM_JOINTS, NUM_JOINTS),
-        geometry=_BLEND + _TRANSFORM,
+        skinning=_net(config.skinning, skinning_cond_dim(config), NUM_JOINTS),
+        geometry=_BLEND + _TRANSFORM + (_JOINT_FRAMES if config.skinning_frames else 0),
         displacement=_net(config.displacement, cond, 3) + _net(config.shape_displacement, NUM_BETAS, 3),
         sdf=_net(config.sdf, cond, 1),
         normals=_net(config.normals, cond, 3),

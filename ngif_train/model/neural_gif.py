@@ -17,7 +17,13 @@ import torch
 from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS, Skeleton, SkeletonData
 from ngif_train.model.affine import unpose
 from ngif_train.model.config import ModelConfig
-from ngif_train.model.features import joint_distances, l1_normalised, root_frame, weighted_pose
+from ngif_train.model.features import (
+    joint_distances,
+    joint_frames,
+    l1_normalised,
+    root_frame,
+    weighted_pose,
+)
 from ngif_train.model.fields import Field
 
 POSE_COND_DIM = 3 * (NUM_JOINTS - 1)  # w∘θ without the root
@@ -42,6 +48,11 @@ def safe_normalise(v: torch.Tensor) -> torch.Tensor:
     return torch.where(norm > 2 * _NORMAL_EPS, v / norm, fallback)
 
 
+def skinning_cond_dim(config: ModelConfig) -> int:
+    """Width of f_w's conditioning: joint distances (+ the point in each joint frame)."""
+    return NUM_JOINTS * (4 if config.skinning_frames else 1)
+
+
 class NeuralGIF(torch.nn.Module):
     """Neural-GIF for one body skeleton; the networks set in `config` (None switches one off)."""
 
@@ -50,7 +61,9 @@ class NeuralGIF(torch.nn.Module):
         self.config = config
         self.skeleton = Skeleton(skeleton)
         cond = POSE_COND_DIM + NUM_JOINTS
-        self.skinning = Field(config.skinning, config, NUM_JOINTS, NUM_JOINTS) if config.skinning else None
+        self.skinning = (
+            Field(config.skinning, config, skinning_cond_dim(config), NUM_JOINTS) if config.skinning else None
+        )
         self.displacement = Field(config.displacement, config, cond, 3) if config.displacement else None
         self.sdf_net = Field(config.sdf, config, cond, 1)
         self.normal_net = Field(config.normals, config, cond, 3) if config.normals else None
@@ -68,7 +81,10 @@ class NeuralGIF(torch.nn.Module):
         if self.skinning is None:
             raise ValueError("this model has no skinning network: pass the blend weights explicitly")
         local = root_frame(points, joints, transforms)
-        logits = self.skinning(local, l1_normalised(joint_distances(points, joints)))
+        cond = l1_normalised(joint_distances(points, joints))
+        if self.config.skinning_frames:
+            cond = torch.cat([cond, joint_frames(points, joints, transforms)], -1)
+        logits = self.skinning(local, cond)
         return torch.softmax(logits, -1)
 
     def query(
