@@ -1,8 +1,9 @@
 """Benchmark ngif-serve end to end over loopback HTTP.
 
-Prints, in one run: a fixed GEMM yardstick (to compare machines); p50/p95 latency of
-``POST /animate`` at 128³ and 256³ with the per-stage breakdown from ``Server-Timing``; network
-queries against dense grids; throughput at client concurrency 1, 2 and 4.
+Prints, in one run: a fixed GEMM yardstick (to compare machines); the SDF graph's points/s by
+chunk size (``--chunk-points``); p50/p95 latency of ``POST /animate`` at 128³ and 256³ with the
+per-stage breakdown from ``Server-Timing``; network queries against dense grids; throughput at
+client concurrency 1, 2 and 4.
 
     python bench/bench_serve.py                      # the fake model (tests/serve/fake_model.py)
     python bench/bench_serve.py --fake-mlp-width 256 # fake with ≈1 MFLOP/point of MLP per branch
@@ -17,6 +18,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -26,6 +28,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "serve"))
 from fake_model import POSES, write_fake_model
 from serve_helpers import ServerProcess, animate
 from yardstick import yardstick_line
+
+from ngif_serve.model_file import read_model
+from ngif_serve.runtime import Body, ModelRuntime
+from ngif_serve.settings import Settings
 
 STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
 
@@ -56,6 +62,27 @@ def latency(port: int, resolution: int, repeats: int) -> None:
     )
 
 
+def network_rate(model_path: Path, threads: int) -> None:
+    """Points/s of the SDF-only graph on one chunk size after another (same points, same pose)."""
+    model, info = read_model(model_path)
+    body = Body.of(POSES["walk"], [0.0] * 10, [0.0, 0.0, 0.0])
+    joints = ModelRuntime(model, info, threads, 1).joints(body)
+    rng = np.random.default_rng(0)
+    low, high = joints.min(0) - info.bounds_margin, joints.max(0) + info.bounds_margin
+    points = rng.uniform(low, high, (1 << 17, 3)).astype(np.float32)
+    print(f"\nSDF graph points/s by chunk size ({len(points):,} points, {threads} threads, best of 3)")
+    for chunk in (4096, 16384, 65536):
+        runtime = ModelRuntime(model, info, threads, chunk)
+        best = min(_timed(lambda r=runtime: r.sdf(body, points, lambda: None)) for _ in range(3))
+        print(f"  chunk {chunk:6d}: {len(points) / best:10,.0f} points/s")
+
+
+def _timed(fn: Callable[[], object]) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
 def throughput(port: int, resolution: int, requests: int) -> None:
     print(f"\nthroughput at {resolution}³ ({requests} requests per level)")
     poses = list(POSES.values())
@@ -82,6 +109,7 @@ def main() -> None:
     p.add_argument("--throughput-resolution", type=int, default=128)
     p.add_argument("--max-inflight", default="1", help="server --max-inflight")
     p.add_argument("--threads", default=None, help="server --threads (default: the server's)")
+    p.add_argument("--chunk-points", default=None, help="server --chunk-points (default: the server's)")
     args = p.parse_args()
 
     print(yardstick_line())
@@ -101,6 +129,9 @@ def main() -> None:
         server_args = ["--model", str(model), "--max-inflight", args.max_inflight, "--max-queue", "16"]
         if args.threads:
             server_args += ["--threads", args.threads]
+        if args.chunk_points:
+            server_args += ["--chunk-points", args.chunk_points]
+        network_rate(model, int(args.threads or Settings().threads))
         srv = ServerProcess(Path(tmp), *server_args)
         try:
             print(

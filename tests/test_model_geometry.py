@@ -9,7 +9,7 @@ from ngif_train.body.mannequin import load_mannequin
 from ngif_train.body.skeleton import Skeleton
 from ngif_train.body.skinning import blend_transforms
 from ngif_train.model.affine import inverse_3x3, invert_affine, unpose
-from ngif_train.model.config import ModelConfig
+from ngif_train.model.config import ModelConfig, NetConfig
 from ngif_train.model.encoding import PositionalEncoding
 from ngif_train.model.features import joint_frames, root_frame, weighted_pose
 from ngif_train.model.neural_gif import NeuralGIF, safe_normalise
@@ -80,10 +80,10 @@ def test_joint_frames_follow_each_bone() -> None:
     rest_points = torch.randn(1, 20, 3) * 0.3
     for j in (0, 5, 18):  # pelvis, right knee, left elbow
         moved = rest_points @ tf[0, j, :3, :3].T + tf[0, j, :3, 3]  # carried by Bⱼ
-        a = joint_frames(rest_points, rest_j, rest_tf).reshape(1, 20, 24, 3)[:, :, j]
-        b = joint_frames(moved, joints, tf).reshape(1, 20, 24, 3)[:, :, j]
+        a = joint_frames(rest_points, rest_j, rest_tf)[:, :, j]
+        b = joint_frames(moved, joints, tf)[:, :, j]
         assert torch.allclose(a, b, atol=1e-5)
-    frames = joint_frames(rest_points, joints, tf).reshape(1, 20, 24, 3)
+    frames = joint_frames(rest_points, joints, tf)
     assert torch.allclose(frames[:, :, 0], root_frame(rest_points, joints, tf), atol=1e-6)
 
 
@@ -132,3 +132,22 @@ def test_global_rotation_and_translation_move_the_surface_rigidly() -> None:
         a = model.sdf(points, pose, torch.zeros(10), torch.zeros(3))
         b = model.sdf(moved, turned, torch.zeros(10), transl)
     assert torch.allclose(a, b, atol=1e-4)
+
+
+def test_part_skinning_logit_depends_only_on_its_own_bone() -> None:
+    """Each part field reads its joint's frame: carry a point with bone j and logit j is unchanged."""
+    body = load_mannequin()
+    skeleton = Skeleton(body.skeleton)
+    model = NeuralGIF(ModelConfig(skinning=NetConfig(16, 2, 2), skinning_parts=True), body.skeleton)
+    joints_a, tf_a = skeleton(_random_pose(1, 0.5, 4).float(), torch.zeros(1, 10), torch.zeros(1, 3))
+    joints_b, tf_b = skeleton(_random_pose(1, 0.5, 5).float(), torch.zeros(1, 10), torch.ones(1, 3))
+    points = torch.randn(1, 30, 3) * 0.3
+    frames_a = joint_frames(points, joints_a, tf_a)
+    for j in (1, 16, 22):
+        rel = tf_b[0, j] @ torch.linalg.inv(tf_a[0, j])
+        moved = points @ rel[:3, :3].T + rel[:3, 3]
+        logits_a = model.skinning(frames_a)[..., j]
+        logits_b = model.skinning(joint_frames(moved, joints_b, tf_b))[..., j]
+        assert torch.allclose(logits_a, logits_b, atol=1e-4)
+    weights = model.blend_weights(points, joints_a, tf_a)
+    assert torch.allclose(weights.sum(-1), torch.ones(1, 30), atol=1e-6)

@@ -14,14 +14,14 @@ def joint_distances(points: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
 
 
 def joint_frames(points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
-    """Posed points (B, N, 3) in every posed joint's frame, Rⱼᵀ(p − Jⱼ), flattened to (B, N, 72).
+    """Posed points (B, N, 3) in every posed joint's frame, Rⱼᵀ(p − Jⱼ): (B, N, 24, 3).
 
     A body part is a fixed region of its bone's frame whatever the pose, so f_w can tell parts
     apart by these coordinates where distances alone blur the boundaries between rigid parts.
     """
     diff = points[:, :, None, :] - joints[:, None, :, :]  # (B, N, 24, 3)
     rot = transforms[:, None, :, :3, :3]  # (B, 1, 24, 3, 3): Bⱼ's rotation is joint j's world rotation
-    return (diff[..., None, :] @ rot)[..., 0, :].flatten(-2)
+    return (diff[..., None, :] @ rot)[..., 0, :]
 
 
 def l1_normalised(distances: torch.Tensor) -> torch.Tensor:

@@ -11,6 +11,7 @@ from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS
 from ngif_train.model.config import ModelConfig, NetConfig
 from ngif_train.model.mlp import mlp_flops
 from ngif_train.model.neural_gif import POSE_COND_DIM, skinning_cond_dim
+from ngif_train.model.part_skinning import part_skinning_flops
 
 _BLEND = 2 * NUM_JOINTS * 16  # Σ wᵢBᵢ over 4×4 transforms
 _TRANSFORM = 2 * 9 + 2 * 9  # root-frame rotation of p and the un-posing 3×3 product
@@ -43,12 +44,19 @@ def _net(net: NetConfig | None, cond_dim: int, out_dim: int) -> int:
     return mlp_flops(3 + 6 * net.octaves + cond_dim, net.width, net.depth, out_dim)
 
 
+def _skinning(config: ModelConfig) -> int:
+    if config.skinning is not None and config.skinning_parts:
+        return part_skinning_flops(config.skinning)
+    return _net(config.skinning, skinning_cond_dim(config), NUM_JOINTS)
+
+
 def count_flops(config: ModelConfig) -> FlopCount:
     """FLOPs per point of each network of `config` as a grid query runs it."""
     cond = POSE_COND_DIM + NUM_JOINTS
+    frames = config.skinning is not None and (config.skinning_frames or config.skinning_parts)
     return FlopCount(
-        skinning=_net(config.skinning, skinning_cond_dim(config), NUM_JOINTS),
-        geometry=_BLEND + _TRANSFORM + (_JOINT_FRAMES if config.skinning_frames else 0),
+        skinning=_skinning(config),
+        geometry=_BLEND + _TRANSFORM + (_JOINT_FRAMES if frames else 0),
         displacement=_net(config.displacement, cond, 3) + _net(config.shape_displacement, NUM_BETAS, 3),
         sdf=_net(config.sdf, cond, 1),
         normals=_net(config.normals, cond, 3),

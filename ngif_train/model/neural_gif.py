@@ -25,6 +25,7 @@ from ngif_train.model.features import (
     weighted_pose,
 )
 from ngif_train.model.fields import Field
+from ngif_train.model.part_skinning import PartSkinning
 
 POSE_COND_DIM = 3 * (NUM_JOINTS - 1)  # w∘θ without the root
 _NORMAL_EPS = 1e-12
@@ -61,9 +62,11 @@ class NeuralGIF(torch.nn.Module):
         self.config = config
         self.skeleton = Skeleton(skeleton)
         cond = POSE_COND_DIM + NUM_JOINTS
-        self.skinning = (
-            Field(config.skinning, config, skinning_cond_dim(config), NUM_JOINTS) if config.skinning else None
-        )
+        self.skinning: Field | PartSkinning | None = None
+        if config.skinning and config.skinning_parts:
+            self.skinning = PartSkinning(config.skinning, config)
+        elif config.skinning:
+            self.skinning = Field(config.skinning, config, skinning_cond_dim(config), NUM_JOINTS)
         self.displacement = Field(config.displacement, config, cond, 3) if config.displacement else None
         self.sdf_net = Field(config.sdf, config, cond, 1)
         self.normal_net = Field(config.normals, config, cond, 3) if config.normals else None
@@ -80,10 +83,12 @@ class NeuralGIF(torch.nn.Module):
         """f_w: softmax weights (B, N, 24) of posed points (B, N, 3)."""
         if self.skinning is None:
             raise ValueError("this model has no skinning network: pass the blend weights explicitly")
+        if isinstance(self.skinning, PartSkinning):
+            return torch.softmax(self.skinning(joint_frames(points, joints, transforms)), -1)
         local = root_frame(points, joints, transforms)
         cond = l1_normalised(joint_distances(points, joints))
         if self.config.skinning_frames:
-            cond = torch.cat([cond, joint_frames(points, joints, transforms)], -1)
+            cond = torch.cat([cond, joint_frames(points, joints, transforms).flatten(-2)], -1)
         logits = self.skinning(local, cond)
         return torch.softmax(logits, -1)
 
