@@ -151,3 +151,15 @@ def test_part_skinning_logit_depends_only_on_its_own_bone() -> None:
         assert torch.allclose(logits_a, logits_b, atol=1e-4)
     weights = model.blend_weights(points, joints_a, tf_a)
     assert torch.allclose(weights.sum(-1), torch.ones(1, 30), atol=1e-6)
+
+
+def test_part_skinning_equals_24_separate_mlps() -> None:
+    """The grouped-convolution forward is exactly one plain MLP per joint on its encoded point."""
+    parts = NeuralGIF(ModelConfig(skinning=NetConfig(16, 3, 2)), load_mannequin().skeleton).skinning
+    local = torch.randn(2, 50, 24, 3)
+    h = parts.encoding(local)
+    for i, (weight, bias) in enumerate(zip(parts.weights, parts.biases, strict=True)):
+        h = torch.einsum("bnji,jio->bnjo", h, weight) + bias[:, 0]
+        if i < len(parts.weights) - 1:
+            h = parts.act(h)
+    assert torch.allclose(parts(local), h[..., 0], atol=1e-5)

@@ -10,12 +10,12 @@ from dataclasses import dataclass
 from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS
 from ngif_train.model.config import ModelConfig, NetConfig
 from ngif_train.model.mlp import mlp_flops
-from ngif_train.model.neural_gif import POSE_COND_DIM, skinning_cond_dim
+from ngif_train.model.neural_gif import POSE_COND_DIM
 from ngif_train.model.part_skinning import part_skinning_flops
 
 _BLEND = 2 * NUM_JOINTS * 16  # Σ wᵢBᵢ over 4×4 transforms
 _TRANSFORM = 2 * 9 + 2 * 9  # root-frame rotation of p and the un-posing 3×3 product
-_JOINT_FRAMES = 2 * 9 * NUM_JOINTS  # the point rotated into each joint frame (skinning_frames)
+_JOINT_FRAMES = 2 * 9 * NUM_JOINTS  # the point rotated into each joint frame (skinning_parts)
 
 
 @dataclass(frozen=True)
@@ -47,13 +47,13 @@ def _net(net: NetConfig | None, cond_dim: int, out_dim: int) -> int:
 def _skinning(config: ModelConfig) -> int:
     if config.skinning is not None and config.skinning_parts:
         return part_skinning_flops(config.skinning)
-    return _net(config.skinning, skinning_cond_dim(config), NUM_JOINTS)
+    return _net(config.skinning, NUM_JOINTS, NUM_JOINTS)
 
 
 def count_flops(config: ModelConfig) -> FlopCount:
     """FLOPs per point of each network of `config` as a grid query runs it."""
     cond = POSE_COND_DIM + NUM_JOINTS
-    frames = config.skinning is not None and (config.skinning_frames or config.skinning_parts)
+    frames = config.skinning is not None and config.skinning_parts
     return FlopCount(
         skinning=_skinning(config),
         geometry=_BLEND + _TRANSFORM + (_JOINT_FRAMES if frames else 0),

@@ -49,11 +49,6 @@ def safe_normalise(v: torch.Tensor) -> torch.Tensor:
     return torch.where(norm > 2 * _NORMAL_EPS, v / norm, fallback)
 
 
-def skinning_cond_dim(config: ModelConfig) -> int:
-    """Width of f_w's conditioning: joint distances (+ the point in each joint frame)."""
-    return NUM_JOINTS * (4 if config.skinning_frames else 1)
-
-
 class NeuralGIF(torch.nn.Module):
     """Neural-GIF for one body skeleton; the networks set in `config` (None switches one off)."""
 
@@ -66,7 +61,7 @@ class NeuralGIF(torch.nn.Module):
         if config.skinning and config.skinning_parts:
             self.skinning = PartSkinning(config.skinning, config)
         elif config.skinning:
-            self.skinning = Field(config.skinning, config, skinning_cond_dim(config), NUM_JOINTS)
+            self.skinning = Field(config.skinning, config, NUM_JOINTS, NUM_JOINTS)
         self.displacement = Field(config.displacement, config, cond, 3) if config.displacement else None
         self.sdf_net = Field(config.sdf, config, cond, 1)
         self.normal_net = Field(config.normals, config, cond, 3) if config.normals else None
@@ -86,10 +81,7 @@ class NeuralGIF(torch.nn.Module):
         if isinstance(self.skinning, PartSkinning):
             return torch.softmax(self.skinning(joint_frames(points, joints, transforms)), -1)
         local = root_frame(points, joints, transforms)
-        cond = l1_normalised(joint_distances(points, joints))
-        if self.config.skinning_frames:
-            cond = torch.cat([cond, joint_frames(points, joints, transforms).flatten(-2)], -1)
-        logits = self.skinning(local, cond)
+        logits = self.skinning(local, l1_normalised(joint_distances(points, joints)))
         return torch.softmax(logits, -1)
 
     def query(

@@ -5,7 +5,8 @@
 Each logit depends only on where the point sits relative to its own bone, so a body part keeps
 its weight in any pose (a kicked leg is the same region of its bones' frames as a standing one),
 where one global MLP of the posed point learns the training poses and extrapolates poorly. The
-24 MLPs run as batched matrix products ((24, M, in) @ (24, in, width)), which trace to ONNX MatMul.
+24 MLPs run as grouped 1×1 convolutions over all points (one group per joint), which trace to
+one ONNX Conv per layer.
 """
 
 import itertools
@@ -36,15 +37,23 @@ class PartSkinning(torch.nn.Module):
         self.act = torch.nn.LeakyReLU(model.leaky_slope)
 
     def forward(self, local: torch.Tensor) -> torch.Tensor:
-        """local (B, N, 24, 3): the points in each joint's frame → logits (B, N, 24)."""
+        """local (B, N, 24, 3): the points in each joint's frame → logits (B, N, 24).
+
+        Runs channels-first, (1, 24·features, B·N), as grouped 1×1 convolutions (one group per
+        joint): onnxruntime runs those as one GEMM per joint over all points, and the encoding is
+        built in that layout, so no large tensor is transposed.
+        """
         batch, count = local.shape[:2]
-        h = self.encoding(local).reshape(batch * count, NUM_JOINTS, -1).transpose(0, 1)  # (24, M, in)
+        x = local.reshape(batch * count, NUM_JOINTS * 3).transpose(0, 1).reshape(NUM_JOINTS, 1, 3, -1)
+        angles = (self.encoding.frequencies[:, None, None] * x).reshape(NUM_JOINTS, -1, x.shape[-1])
+        h = torch.cat([x[:, 0], torch.sin(angles), torch.cos(angles)], 1).reshape(1, -1, x.shape[-1])
         last = len(self.weights) - 1
         for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = h @ weight + bias
+            kernel = weight.transpose(1, 2).reshape(-1, weight.shape[1], 1)  # (24·out, in, 1)
+            h = torch.nn.functional.conv1d(h, kernel, bias.reshape(-1), groups=NUM_JOINTS)
             if i < last:
                 h = self.act(h)
-        return h[..., 0].transpose(0, 1).reshape(batch, count, NUM_JOINTS)
+        return h[0].transpose(0, 1).reshape(batch, count, NUM_JOINTS)
 
 
 def part_skinning_flops(net: NetConfig) -> int:
