@@ -110,6 +110,7 @@ def main() -> None:
     p.add_argument("--max-inflight", default="1", help="server --max-inflight")
     p.add_argument("--threads", default=None, help="server --threads (default: the server's)")
     p.add_argument("--chunk-points", default=None, help="server --chunk-points (default: the server's)")
+    p.add_argument("--fine-band-lipschitz", default=None, help="server --fine-band-lipschitz")
     args = p.parse_args()
 
     print(yardstick_line())
@@ -131,6 +132,8 @@ def main() -> None:
             server_args += ["--threads", args.threads]
         if args.chunk_points:
             server_args += ["--chunk-points", args.chunk_points]
+        if args.fine_band_lipschitz:
+            server_args += ["--fine-band-lipschitz", args.fine_band_lipschitz]
         network_rate(model, int(args.threads or Settings().threads))
         srv = ServerProcess(Path(tmp), *server_args)
         try:

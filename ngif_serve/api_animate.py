@@ -102,6 +102,7 @@ async def _run(state: ServerState, req: AnimateRequest, deadline: Deadline, time
         deadline,
         timer,
         state.settings.band_lipschitz,
+        state.settings.fine_band_lipschitz,
     )
     context = contextvars.copy_context()  # keeps the request id in the worker's log lines
     return await asyncio.get_running_loop().run_in_executor(state.executor, context.run, work)

@@ -37,6 +37,7 @@ def animate(
     deadline: Deadline,
     timer: StageTimer,
     lipschitz: float,
+    fine_lipschitz: float,
 ) -> Animation:
     """Run the whole pipeline; raises ``EmptySurfaceError`` or ``DeadlineExceededError``."""
     with timer.stage("joints"):
@@ -51,7 +52,7 @@ def animate(
             timer.add("grid_net", time.perf_counter() - start)
 
     with timer.stage("grid"):
-        field = sample_sdf(plan, sdf, lipschitz)
+        field = sample_sdf(plan, sdf, lipschitz, fine_lipschitz)
     deadline.check()
     with timer.stage("mc"):
         mesh = extract_mesh(plan, field.values, field.cell_mask)

@@ -45,11 +45,21 @@ class Settings:
     threads: int = field(
         default=available_cores(), metadata=_flag("onnxruntime intra-op threads per network call", 1)
     )
-    chunk_points: int = field(default=65536, metadata=_flag("points per network call", 1))
+    # 4096: activations stay in cache (bench_serve.py: +10–30 % points/s over 65536)
+    chunk_points: int = field(default=4096, metadata=_flag("points per network call", 1))
     band_lipschitz: float = field(
         default=2.0,
         metadata=_flag(
-            "assumed bound on |grad sdf| for the narrow band at every level (larger: safer, more queries)", 0
+            "bound on |grad sdf| assumed by the narrow band above the finest level (larger: safer, slower)",
+            0,
+        ),
+    )
+    fine_band_lipschitz: float = field(
+        default=2.0,
+        metadata=_flag(
+            "the same bound at the finest level (1: about a third fewer queries at 256³, may drop "
+            "small floating fragments of a learned SDF)",
+            0,
         ),
     )
     warmup_resolution: int = field(

@@ -50,6 +50,7 @@ class ServerState:
                 warm,
                 StageTimer(),
                 self.settings.band_lipschitz,
+                self.settings.fine_band_lipschitz,
             )
         except ModelError as exc:
             self._fail(str(exc))

@@ -155,7 +155,8 @@ def test_part_skinning_logit_depends_only_on_its_own_bone() -> None:
 
 def test_part_skinning_equals_24_separate_mlps() -> None:
     """The grouped-convolution forward is exactly one plain MLP per joint on its encoded point."""
-    parts = NeuralGIF(ModelConfig(skinning=NetConfig(16, 3, 2)), load_mannequin().skeleton).skinning
+    config = ModelConfig(skinning=NetConfig(16, 3, 2), skinning_parts=True)
+    parts = NeuralGIF(config, load_mannequin().skeleton).skinning
     local = torch.randn(2, 50, 24, 3)
     h = parts.encoding(local)
     for i, (weight, bias) in enumerate(zip(parts.weights, parts.biases, strict=True)):

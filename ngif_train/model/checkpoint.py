@@ -25,7 +25,7 @@ from ngif_train.model.config import ConfigError, ModelConfig, from_dict
 from ngif_train.model.neural_gif import NeuralGIF
 
 FORMAT = "ngif-checkpoint"
-VERSION = 2  # 2: f_w part fields by default (a version-1 config without `skinning_parts` meant one MLP)
+VERSION = 1
 
 
 class CheckpointError(ValueError):

@@ -1,7 +1,7 @@
 """Typed configuration of the Neural-GIF networks, with strict JSON-friendly (de)serialisation.
 
 Default sizes are chosen for CPU serving (docs/model.md): a grid SDF query runs f_w, f_def and
-f_CSDF at ≈ 0.70 MFLOP per point (`ngif_train.model.flops`); the normal net runs only on mesh
+f_CSDF at ≈ 0.68 MFLOP per point (`ngif_train.model.flops`); the normal net runs only on mesh
 vertices.
 """
 
@@ -43,16 +43,16 @@ class ModelConfig:
     displacement: f_def; sdf: f_CSDF; normals: f_norm; shape_displacement: the multi-subject
     f_def-β(p̄, β), off by default (a single subject has one β); skinning_parts: f_w is 24 part
     fields, each an MLP of `skinning`'s size on the point in its joint's frame
-    (`ngif_train.model.part_skinning`, the default); off, it is the paper's one MLP of the posed
+    (`ngif_train.model.part_skinning`); off (the default), it is the paper's one MLP of the posed
     point and its distances to the posed joints.
     """
 
-    skinning: NetConfig | None = field(default_factory=lambda: NetConfig(width=32, depth=3, octaves=4))
+    skinning: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=4, octaves=4))
     displacement: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=3, octaves=5))
     sdf: NetConfig = field(default_factory=lambda: NetConfig(width=256, depth=4, octaves=6))
     normals: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=3, octaves=6))
     shape_displacement: NetConfig | None = None
-    skinning_parts: bool = True  # f_w is 24 per-joint MLPs of the point in their joint's frame
+    skinning_parts: bool = False  # f_w is 24 per-joint MLPs of the point in their joint's frame
 
     base_frequency: float = math.pi  # rad/m of the lowest octave
     leaky_slope: float = 0.1

@@ -6,7 +6,7 @@ body vertices near it,
     w̃(p) = Σⱼ aⱼ wⱼ / Σⱼ aⱼ,   aⱼ = exp(−(dⱼ − d₀) / h),   h = floor + spread · d₀,
 
 over its `neighbours` nearest vertices of a randomly thinned body (dⱼ their distances, d₀ the
-smallest), and w(p) = α w_v + (1 − α) w̃(p), α = exp(−(δ / reach)²), blends in the weights w_v of
+smallest), and w(p) = α w_v + (1 − α) w̃(p), α = exp(−δ / floor), blends in the weights w_v of
 the nearest vertex v of the whole body (δ its distance). On the body this is the body's own
 weight; the farther a point, the wider the kernel, so the space between two legs blends both
 legs instead of jumping from one to the other as nearest-vertex weights do. Loose clothing (a
@@ -35,7 +35,6 @@ class DiffusedBody:
         neighbours: int = 64,
         floor: float = 0.01,
         spread: float = 0.5,
-        reach: float = 0.02,
     ) -> None:
         posed, _ = body.pose(pose, transl)
         keep = np.random.default_rng(0).permutation(len(body.weights))[:vertices]
@@ -46,7 +45,6 @@ class DiffusedBody:
         self.neighbours = min(neighbours, len(keep))
         self.floor = floor
         self.spread = spread
-        self.reach = reach
 
     def weights(self, points: np.ndarray) -> np.ndarray:
         """Diffused skinning weights (N, 24) float32 of points (N, 3); rows sum to one."""
@@ -62,6 +60,6 @@ class DiffusedBody:
             diffused = np.einsum("nk,nkj->nj", kernel, self.weights_table[index])
             diffused /= kernel.sum(1, keepdims=True)
             gap, vertex = self.body_tree.query(chunk, workers=-1)
-            alpha = np.exp(-((gap / self.reach) ** 2)).astype(np.float32)[:, None]
+            alpha = np.exp(-gap / self.floor).astype(np.float32)[:, None]
             out[start : start + len(chunk)] = alpha * self.body_weights[vertex] + (1 - alpha) * diffused
         return out

@@ -57,7 +57,7 @@ def default_stages() -> tuple[StageConfig, ...]:
     skinning = LossWeights(skinning=1.0, skinning_free=1.0, canonical=1.0)
     sdf = LossWeights(sdf=1.0, skinning=0.1, skinning_free=0.3, canonical=1.0)
     return (
-        StageConfig("skinning", 2000, ("skinning",), 2e-3, 1e-4, skinning),
+        StageConfig("skinning", 1000, ("skinning",), 2e-3, 2e-4, skinning),
         StageConfig("sdf", 3000, ("skinning", "sdf"), 1e-3, 1e-4, sdf),
         StageConfig(
             "displacement",

@@ -34,7 +34,8 @@ def test_sparse_equals_dense_on_the_real_model(runtime: ModelRuntime, pose: str)
     body = Body.of(POSES[pose], [0.0] * 10, [0.0, 0.0, 0.0])
     plan = plan_for(runtime, body, 96)
     sdf = field_fn(runtime, body)
-    field = sample_sdf(plan, sdf, Settings().band_lipschitz)  # as the server runs it
+    settings = Settings()
+    field = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz)  # as served
     sparse = extract_mesh(plan, field.values, field.cell_mask)
     dense = dense_mesh(plan, sdf)
     assert field.queries < plan.node_count / 2  # at 96³ only one coarse level; bench/ measures 256³
