@@ -18,6 +18,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ngif_train.body.body_model import BodyModel
+from ngif_train.model.nearest_weights import NearestBody
 
 _CHUNK = 8192
 
@@ -36,12 +37,10 @@ class DiffusedBody:
         floor: float = 0.01,
         spread: float = 0.5,
     ) -> None:
-        posed, _ = body.pose(pose, transl)
+        self.nearest = NearestBody(body, pose, transl)
         keep = np.random.default_rng(0).permutation(len(body.weights))[:vertices]
-        self.body_weights = body.weights.astype(np.float32)
-        self.body_tree = cKDTree(posed[0])
-        self.weights_table = self.body_weights[keep]
-        self.tree = cKDTree(posed[0][keep])
+        self.weights_table = self.nearest.weights_table[keep]
+        self.tree = cKDTree(self.nearest.tree.data[keep])
         self.neighbours = min(neighbours, len(keep))
         self.floor = floor
         self.spread = spread
@@ -59,7 +58,8 @@ class DiffusedBody:
             kernel = np.exp(-(dist - dist[:, :1]) / width).astype(np.float32)
             diffused = np.einsum("nk,nkj->nj", kernel, self.weights_table[index])
             diffused /= kernel.sum(1, keepdims=True)
-            gap, vertex = self.body_tree.query(chunk, workers=-1)
+            gap, vertex = self.nearest.query(chunk)
             alpha = np.exp(-gap / self.floor).astype(np.float32)[:, None]
-            out[start : start + len(chunk)] = alpha * self.body_weights[vertex] + (1 - alpha) * diffused
+            exact = self.nearest.weights_table[vertex]
+            out[start : start + len(chunk)] = alpha * exact + (1 - alpha) * diffused
         return out

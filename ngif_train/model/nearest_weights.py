@@ -18,10 +18,14 @@ class NearestBody:
         self.weights_table = body.weights.astype(np.float32)
         self.tree = cKDTree(posed[0])
 
+    def query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distance (N,) to, and index (N,) int32 of, the posed body vertex nearest to each point."""
+        distance, index = self.tree.query(np.asarray(points, dtype=np.float64), workers=-1)
+        return distance, index.astype(np.int32)
+
     def indices(self, points: np.ndarray) -> np.ndarray:
         """Index (N,) int32 of the posed body vertex nearest to each point (N, 3)."""
-        _, index = self.tree.query(np.asarray(points, dtype=np.float64), workers=-1)
-        return index.astype(np.int32)
+        return self.query(points)[1]
 
     def weights(self, points: np.ndarray) -> np.ndarray:
         """Skinning weights (N, 24) float32 of the nearest posed body vertex of each point."""

@@ -46,6 +46,22 @@ class Batch:
     body_weights: torch.Tensor  # (B, K, 24)
 
 
+@dataclass
+class _WeightLookups:
+    """One frame's posed body for the per-point weight attributes: nearest vertex, diffused weights."""
+
+    nearest: NearestBody | None
+    diffused: DiffusedBody | None
+
+    def arrays(self, points: np.ndarray) -> dict[str, np.ndarray]:
+        out = {}
+        if self.nearest is not None:
+            out["vertex"] = self.nearest.indices(points)
+        if self.diffused is not None:
+            out["diffused"] = self.diffused.weights(points).astype(np.float16)
+        return out
+
+
 class _PointSet:
     """Stacked per-frame point arrays (F, M, ...), each per-point attribute one array."""
 
@@ -87,8 +103,9 @@ class TrainingData:
                 "far": (s.points[~near], s.sdf[~near], s.sdf_normals[~near]),
                 "surface": (s.surface_points, np.zeros(len(s.surface_points), np.float32), s.surface_normals),
             }
+            lookups = self._lookups(s.pose, s.transl)
             for name, (p, d, n) in sets.items():
-                _append(groups[name], points=p, sdf=d, normals=n, **self._weight_arrays(p, s.pose, s.transl))
+                _append(groups[name], points=p, sdf=d, normals=n, **lookups.arrays(p))
             _append(groups["body"], points=s.body_points, weights=s.body_weights)
             pose.append(s.pose), betas.append(s.betas), transl.append(s.transl)
             joints.append(s.joints), transforms.append(s.transforms)
@@ -112,16 +129,12 @@ class TrainingData:
         low, high = self.joints.amin(1, keepdim=True), self.joints.amax(1, keepdim=True)
         return float(torch.maximum(low - surface, surface - high).amax().clamp_min(0.0))
 
-    def _weight_arrays(
-        self, points: np.ndarray, pose: np.ndarray, transl: np.ndarray
-    ) -> dict[str, np.ndarray]:
-        """The per-point weight attributes the config needs: nearest vertex, diffused weights (fp16)."""
-        out = {}
-        if self.nearest:
-            out["vertex"] = NearestBody(self.body, pose, transl).indices(points)
-        if self.diffused:
-            out["diffused"] = DiffusedBody(self.body, pose, transl).weights(points).astype(np.float16)
-        return out
+    def _lookups(self, pose: np.ndarray, transl: np.ndarray) -> _WeightLookups:
+        """The body posed for one frame, ready for the weight look-ups the config needs."""
+        return _WeightLookups(
+            NearestBody(self.body, pose, transl) if self.nearest else None,
+            DiffusedBody(self.body, pose, transl) if self.diffused else None,
+        )
 
     def _box_samples(self, count: int, seed: int) -> _PointSet:
         """`count` points per frame uniform in the meshing box, with the scan's SDF and normals."""
@@ -132,12 +145,13 @@ class TrainingData:
             high = self.joints[i].amax(0).numpy() + self.bounds_margin
             points = rng.uniform(low, high, size=(count, 3))
             sdf, normals = signed_distance(points, self.subject.read_scan(frame_id))
+            lookups = self._lookups(self.pose[i].double().numpy(), self.transl[i].double().numpy())
             _append(
                 group,
                 points=points.astype(np.float32),
                 sdf=sdf.astype(np.float32),
                 normals=normals.astype(np.float32),
-                **self._weight_arrays(points, self.pose[i].double().numpy(), self.transl[i].double().numpy()),
+                **lookups.arrays(points),
             )
         return _PointSet(group)
 
