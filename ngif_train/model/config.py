@@ -53,7 +53,6 @@ class ModelConfig:
     normals: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=3, octaves=6))
     shape_displacement: NetConfig | None = None
     skinning_parts: bool = False  # f_w is 24 per-joint MLPs of the point in their joint's frame
-
     base_frequency: float = math.pi  # rad/m of the lowest octave
     leaky_slope: float = 0.1
 
