@@ -5,11 +5,13 @@ sign or any corner lies within the band ``|sdf| < L·diag/2`` (``L`` the assumed
 gradient norm: for ``|∇f| ≤ L`` a cell that holds surface always passes). Before its nodes are
 evaluated, a child cell is culled when some parent corner is farther from the surface than ``L``
 times its farthest distance to the child allows. The coarse active set is dilated by one cell.
-At the finest level children are culled with ``fine_lipschitz`` (``L`` unless given; 1 is exact
-for a true SDF, but learned fields reach steeper gradients), then the set is closed over the
-surface: any cell face with a sign change brings in the cell beyond it, until none is missing, so
-each surface component found is found whole. Those cells go to marching cubes; every node of them
-is evaluated, and no other.
+At the finest level children are culled with ``fine_lipschitz`` (1 is exact for a true SDF) where
+the field is no steeper than ``steep_slope`` along every edge of the parent cell, and with
+``max(L, fine_lipschitz)`` where it is: learned fields are no true distances and reach gradients
+of 2 and more near their small spurious fragments, which a bound of 1 would miss. Then the set is
+closed over the surface: any cell face with a sign change brings in the cell beyond it, until
+none is missing, so each surface component found is found whole. Those cells go to marching
+cubes; every node of them is evaluated, and no other.
 ``lipschitz=0, fine_lipschitz=0, close=False`` is the sign-change-only rule (misses thin parts).
 """
 
@@ -104,6 +106,12 @@ def _face_corners() -> list[tuple[int, int, list[int]]]:
 
 
 FACES = _face_corners()
+EDGES = np.array([(a, b) for a in range(8) for b in range(a) if np.abs(CORNERS[a] - CORNERS[b]).sum() == 1])
+
+
+def _slope(corners: np.ndarray, edge: float) -> np.ndarray:
+    """[M]: steepest finite difference of the field along the 12 edges (length ``edge``) of each cell."""
+    return np.abs(corners[:, EDGES[:, 0]] - corners[:, EDGES[:, 1]]).max(axis=1) / edge
 
 
 def _close_surface(sampler: _Sampler, cells: np.ndarray, corners: np.ndarray) -> np.ndarray:
@@ -137,6 +145,7 @@ def sample_sdf(
     lipschitz: float = 2.0,
     fine_lipschitz: float | None = None,
     close: bool = True,
+    steep_slope: float = 1.2,
 ) -> SampledField:
     """Sample ``sdf`` at every node of every cell the surface may cross (see module docstring)."""
     sampler = _Sampler(plan, sdf)
@@ -152,12 +161,15 @@ def sample_sdf(
         stride //= 2
         sampler.begin_level()
         children = (2 * cells[:, None, :] + CORNERS[None]).reshape(-1, 3)
-        bound = lipschitz if stride > 1 or fine_lipschitz is None else fine_lipschitz
-        if bound > 0:
+        bound = np.full(len(cells), lipschitz)
+        if stride == 1 and fine_lipschitz is not None:
+            steep = _slope(corners, 2 * plan.voxel) > steep_slope
+            bound = np.where(steep, max(lipschitz, fine_lipschitz), fine_lipschitz)
+        if bound.max(initial=0) > 0:
             # Octant o of a parent can hold surface only if every parent corner c is within
             # L · (farthest distance from c to the octant) of it.
-            reach = bound * stride * plan.voxel * CHILD_REACH  # [o, c]
-            keep = (np.abs(corners)[:, None, :] <= reach[None]).all(axis=-1)  # [M, o]
+            reach = bound[:, None, None] * (stride * plan.voxel * CHILD_REACH)[None]  # [M, o, c]
+            keep = (np.abs(corners)[:, None, :] <= reach).all(axis=-1)  # [M, o]
             children = children[keep.reshape(-1)]
         corners = sampler.corners(children, stride)
         if stride == 1:

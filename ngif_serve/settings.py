@@ -55,10 +55,10 @@ class Settings:
         ),
     )
     fine_band_lipschitz: float = field(
-        default=2.0,
+        default=1.0,
         metadata=_flag(
-            "the same bound at the finest level (1: about a third fewer queries at 256³, may drop "
-            "small floating fragments of a learned SDF)",
+            "the same bound at the finest level, where the field is no steeper than 1.2 across the "
+            "parent cell (elsewhere --band-lipschitz holds); 2: about 1.5x more queries at 256³",
             0,
         ),
     )

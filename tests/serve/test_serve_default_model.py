@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import math
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +45,23 @@ def test_sparse_equals_dense_on_the_real_model(runtime: ModelRuntime, pose: str)
     b = trimesh.Trimesh(dense.vertices, dense.faces)
     assert abs(a.volume - b.volume) <= 1e-3 * b.volume  # same enclosed volume: mesh IoU ≥ 0.999
     assert len(sparse.faces) == len(dense.faces)
+
+
+@pytest.mark.slow
+def test_sparse_equals_dense_at_256_on_the_real_model(runtime: ModelRuntime) -> None:
+    """At full resolution the served extraction (finest-level bound 1 where the field is not steep)
+    still finds every spurious speck of the learned field: the meshes are identical."""
+    body = Body.of(POSES["walk"], [0.0] * 10, [0.0, 0.0, 0.0])
+    plan = plan_for(runtime, body, 256)
+    sdf = field_fn(runtime, body)
+    settings = Settings()
+    field = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz)
+    sparse, dense = extract_mesh(plan, field.values, field.cell_mask), dense_mesh(plan, sdf)
+    assert 257**3 / field.queries >= 30
+    np.testing.assert_array_equal(sparse.faces, dense.faces)
+    np.testing.assert_allclose(sparse.vertices, dense.vertices, atol=1e-6)
+    plain = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz, steep_slope=math.inf)
+    assert components(extract_mesh(plan, plain.values, plain.cell_mask)) < components(dense)  # rule needed
 
 
 @pytest.mark.slow
