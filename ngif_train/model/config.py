@@ -1,7 +1,7 @@
 """Typed configuration of the Neural-GIF networks, with strict JSON-friendly (de)serialisation.
 
 Default sizes are chosen for CPU serving (docs/model.md): a grid SDF query runs f_w, f_def and
-f_CSDF at ≈ 0.68 MFLOP per point (`ngif_train.model.flops`); the normal net runs only on mesh
+f_CSDF at ≈ 0.41 MFLOP per point (`ngif_train.model.flops`); the normal net runs only on mesh
 vertices.
 """
 
@@ -49,7 +49,7 @@ class ModelConfig:
 
     skinning: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=4, octaves=4))
     displacement: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=3, octaves=5))
-    sdf: NetConfig = field(default_factory=lambda: NetConfig(width=256, depth=4, octaves=6))
+    sdf: NetConfig = field(default_factory=lambda: NetConfig(width=160, depth=4, octaves=6))
     normals: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=3, octaves=6))
     shape_displacement: NetConfig | None = None
     skinning_parts: bool = False  # f_w is 24 per-joint MLPs of the point in their joint's frame
