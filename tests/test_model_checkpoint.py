@@ -54,3 +54,14 @@ def test_bad_files_fail_with_one_line(tmp_path) -> None:
         with pytest.raises(CheckpointError) as err:
             load_checkpoint(bad)
         assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_config_of_another_version_is_named_not_called_damaged(tmp_path) -> None:
+    _, path, _ = _saved(tmp_path, ModelConfig())
+    payload = torch.load(path, weights_only=True)
+    payload["config"]["model"]["part_bone_scale"] = 0.05  # a key this ngif does not know
+    other = tmp_path / "other.pt"
+    torch.save(payload, other)
+    with pytest.raises(CheckpointError) as err:
+        load_checkpoint(other)
+    assert "does not fit this ngif" in str(err.value) and "part_bone_scale" in str(err.value)

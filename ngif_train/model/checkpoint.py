@@ -126,7 +126,9 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
             bounds_margin=float(raw["bounds_margin"]),
             provenance=dict(raw["provenance"]),
         )
-    except (KeyError, TypeError, ValueError, RuntimeError, ConfigError) as exc:
+    except ConfigError as exc:  # e.g. a key of another ngif version's ModelConfig
+        raise CheckpointError(f"{path}: its model config does not fit this ngif ({exc})") from exc
+    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise CheckpointError(f"{path}: damaged ngif checkpoint ({message})") from exc
     return Checkpoint(model=model.eval(), config=config, info=info, training=payload.get("training"))
