@@ -66,14 +66,15 @@ def network_rate(model_path: Path, threads: int) -> None:
     """Points/s of the SDF-only graph on one chunk size after another (same points, same pose)."""
     model, info = read_model(model_path)
     body = Body.of(POSES["walk"], [0.0] * 10, [0.0, 0.0, 0.0])
-    joints = ModelRuntime(model, info, threads, 1).joints(body)
+    runtime = ModelRuntime(model, info, threads, 1)
+    joints = runtime.joints(body)
     rng = np.random.default_rng(0)
     low, high = joints.min(0) - info.bounds_margin, joints.max(0) + info.bounds_margin
     points = rng.uniform(low, high, (1 << 17, 3)).astype(np.float32)
     print(f"\nSDF graph points/s by chunk size ({len(points):,} points, {threads} threads, best of 3)")
     for chunk in (4096, 16384, 65536):
-        runtime = ModelRuntime(model, info, threads, chunk)
-        best = min(_timed(lambda r=runtime: r.sdf(body, points, lambda: None)) for _ in range(3))
+        runtime.chunk_points = chunk  # the same sessions, only the split of the points changes
+        best = min(_timed(lambda: runtime.sdf(body, points, lambda: None)) for _ in range(3))
         print(f"  chunk {chunk:6d}: {len(points) / best:10,.0f} points/s")
 
 

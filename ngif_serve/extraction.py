@@ -25,6 +25,7 @@ import numpy as np
 
 from ngif_serve.grid import GridPlan
 
+STEEP_SLOPE = 1.2  # finest level: steeper parent cells keep the coarse bound (module docstring)
 SdfFn = Callable[[np.ndarray], np.ndarray]  # float32 [M,3] world points → float32 [M]
 CORNERS = np.array([(i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=np.int64)
 
@@ -145,7 +146,7 @@ def sample_sdf(
     lipschitz: float = 2.0,
     fine_lipschitz: float | None = None,
     close: bool = True,
-    steep_slope: float = 1.2,
+    steep_slope: float = STEEP_SLOPE,
 ) -> SampledField:
     """Sample ``sdf`` at every node of every cell the surface may cross (see module docstring)."""
     sampler = _Sampler(plan, sdf)
@@ -161,14 +162,14 @@ def sample_sdf(
         stride //= 2
         sampler.begin_level()
         children = (2 * cells[:, None, :] + CORNERS[None]).reshape(-1, 3)
-        bound = np.full(len(cells), lipschitz)
+        bound = np.array([lipschitz])  # one bound for all parents, or one per parent below
         if stride == 1 and fine_lipschitz is not None:
             steep = _slope(corners, 2 * plan.voxel) > steep_slope
             bound = np.where(steep, max(lipschitz, fine_lipschitz), fine_lipschitz)
         if bound.max(initial=0) > 0:
             # Octant o of a parent can hold surface only if every parent corner c is within
             # L · (farthest distance from c to the octant) of it.
-            reach = bound[:, None, None] * (stride * plan.voxel * CHILD_REACH)[None]  # [M, o, c]
+            reach = bound[:, None, None] * (stride * plan.voxel * CHILD_REACH)[None]  # [M or 1, o, c]
             keep = (np.abs(corners)[:, None, :] <= reach).all(axis=-1)  # [M, o]
             children = children[keep.reshape(-1)]
         corners = sampler.corners(children, stride)

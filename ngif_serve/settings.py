@@ -8,6 +8,8 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
+from ngif_serve.extraction import STEEP_SLOPE
+
 
 def default_model_path() -> Path:
     """The model shipped inside the package (``ngif_serve/models/default.onnx``)."""
@@ -57,8 +59,8 @@ class Settings:
     fine_band_lipschitz: float = field(
         default=1.0,
         metadata=_flag(
-            "the same bound at the finest level, where the field is no steeper than 1.2 across the "
-            "parent cell (elsewhere --band-lipschitz holds); 2: about 1.5x more queries at 256³",
+            f"the same bound at the finest level, where the field is no steeper than {STEEP_SLOPE} "
+            "across the parent cell (elsewhere --band-lipschitz holds); 2: about 1.5x more queries at 256³",
             0,
         ),
     )
