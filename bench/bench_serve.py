@@ -1,9 +1,9 @@
 """Benchmark ngif-serve end to end over loopback HTTP.
 
 Prints, in one run: a fixed GEMM yardstick (to compare machines); the SDF graph's points/s by
-chunk size (``--chunk-points``); p50/p95 latency of ``POST /animate`` at 128³ and 256³ with the
-per-stage breakdown from ``Server-Timing``; network queries against dense grids; throughput at
-client concurrency 1, 2 and 4.
+chunk size (``--chunk-points``), as served (chunks side by side) and as one multi-threaded call;
+p50/p95 latency of ``POST /animate`` at 128³ and 256³ with the per-stage breakdown from
+``Server-Timing``; network queries against dense grids; throughput at client concurrency 1, 2, 4.
 
     python bench/bench_serve.py                      # the fake model (tests/serve/fake_model.py)
     python bench/bench_serve.py --fake-mlp-width 256 # fake with ≈1 MFLOP/point of MLP per branch
@@ -29,8 +29,9 @@ from fake_model import POSES, write_fake_model
 from serve_helpers import ServerProcess, animate
 from yardstick import yardstick_line
 
+from ngif_serve.graph_cut import prune_to_outputs
 from ngif_serve.model_file import read_model
-from ngif_serve.runtime import Body, ModelRuntime
+from ngif_serve.runtime import Body, GraphSession, ModelRuntime, session_options
 from ngif_serve.settings import Settings
 
 STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
@@ -63,19 +64,30 @@ def latency(port: int, resolution: int, repeats: int) -> None:
 
 
 def network_rate(model_path: Path, threads: int) -> None:
-    """Points/s of the SDF-only graph on one chunk size after another (same points, same pose)."""
+    """Points/s of the SDF-only graph by chunk size, as the server runs it (chunks side by side on
+    ``threads`` single-core calls) and as one call after another on ``threads`` intra-op threads."""
     model, info = read_model(model_path)
     body = Body.of(POSES["walk"], [0.0] * 10, [0.0, 0.0, 0.0])
     runtime = ModelRuntime(model, info, threads, 1)
+    intra = GraphSession(prune_to_outputs(model, ["sdf"]), session_options(threads))
     joints = runtime.joints(body)
     rng = np.random.default_rng(0)
     low, high = joints.min(0) - info.bounds_margin, joints.max(0) + info.bounds_margin
     points = rng.uniform(low, high, (1 << 17, 3)).astype(np.float32)
+
+    def one_after_another(chunk: int) -> None:
+        for start in range(0, len(points), chunk):
+            intra.run(body, points[start : start + chunk])
+
     print(f"\nSDF graph points/s by chunk size ({len(points):,} points, {threads} threads, best of 3)")
-    for chunk in (4096, 16384, 65536):
+    for chunk in (1024, 4096, 16384):
         runtime.chunk_points = chunk  # the same sessions, only the split of the points changes
-        best = min(_timed(lambda: runtime.sdf(body, points, lambda: None)) for _ in range(3))
-        print(f"  chunk {chunk:6d}: {len(points) / best:10,.0f} points/s")
+        served = min(_timed(lambda: runtime.sdf(body, points, lambda: None)) for _ in range(3))
+        serial = min(_timed(lambda c=chunk: one_after_another(c)) for _ in range(3))
+        print(
+            f"  chunk {chunk:6d}: side by side (served) {len(points) / served:10,.0f}   "
+            f"one call on {threads} threads {len(points) / serial:10,.0f}   ({serial / served:.2f}×)"
+        )
 
 
 def _timed(fn: Callable[[], object]) -> float:

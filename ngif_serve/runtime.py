@@ -1,8 +1,15 @@
-"""onnxruntime sessions for one model: SDF-only, normals-only and joints-only cuts of its graph."""
+"""onnxruntime sessions for one model: SDF-only, normals-only and joints-only cuts of its graph.
+
+Chunks of points run side by side on a pool of worker threads, each call on one core: the graph
+is many small ops (24-joint features, 128-wide layers) that onnxruntime's intra-op threads split
+poorly, so one call per core gives 1.3–1.5× the points/s of one call on all cores
+(``bench/bench_serve.py`` prints both).
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +38,7 @@ def _float32(values: list[float]) -> np.ndarray:
 
 
 def session_options(threads: int) -> ort.SessionOptions:
-    """Server-friendly options: fixed intra-op threads, no spinning when idle."""
+    """Server-friendly options: ``threads`` intra-op threads, no spinning when idle."""
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads
     options.inter_op_num_threads = 1
@@ -43,7 +50,7 @@ def session_options(threads: int) -> ort.SessionOptions:
     return options
 
 
-class _Session:
+class GraphSession:
     """One graph; feeds only the inputs the graph still has."""
 
     def __init__(self, model: onnx.ModelProto, options: ort.SessionOptions) -> None:
@@ -60,31 +67,36 @@ class _Session:
 
 
 class ModelRuntime:
-    """Chunked evaluation of an ngif model; ``check`` is called between chunks (deadlines)."""
+    """Chunked evaluation of an ngif model on ``threads`` cores; ``check`` runs before each chunk
+    (deadlines). One runtime may serve several requests at once: their chunks share the pool."""
 
     def __init__(self, model: onnx.ModelProto, info: ModelInfo, threads: int, chunk_points: int) -> None:
-        options = session_options(threads)
+        options = session_options(1)
         self.info = info
+        self.threads = threads
         self.chunk_points = chunk_points
-        self.normals_graph = _Session(prune_to_outputs(model, ["normals"]), options)
-        self.sdf_graph = _Session(prune_to_outputs(model, ["sdf"]), options)
-        self.joints_graph = _Session(prune_to_outputs(model, ["joints"]), options)
+        self.pool = ThreadPoolExecutor(threads, thread_name_prefix="ngif-onnx")
+        self.normals_graph = GraphSession(prune_to_outputs(model, ["normals"]), options)
+        self.sdf_graph = GraphSession(prune_to_outputs(model, ["sdf"]), options)
+        self.joints_graph = GraphSession(prune_to_outputs(model, ["joints"]), options)
 
     def joints(self, body: Body) -> np.ndarray:
         """Posed joints [24,3] (world metres)."""
         return self.joints_graph.run(body, np.zeros((1, 3), np.float32))["joints"]
 
     def _chunked(
-        self, session: _Session, name: str, body: Body, points: np.ndarray, check: Callable[[], None]
+        self, session: GraphSession, name: str, body: Body, points: np.ndarray, check: Callable[[], None]
     ) -> np.ndarray:
-        """Run ``session`` on non-empty ``points`` in chunks and return output ``name``."""
-        parts = []
-        for start in range(0, len(points), self.chunk_points):
+        """Run ``session`` on non-empty ``points`` in chunks (at least one per thread) and return
+        output ``name``; the first failing chunk's error is raised and the chunks not yet begun
+        are cancelled."""
+        size = min(self.chunk_points, -(-len(points) // self.threads))
+
+        def run(start: int) -> np.ndarray:
             check()
-            parts.append(
-                session.run(body, np.ascontiguousarray(points[start : start + self.chunk_points]))[name]
-            )
-        return np.concatenate(parts)
+            return session.run(body, np.ascontiguousarray(points[start : start + size]))[name]
+
+        return np.concatenate(list(self.pool.map(run, range(0, len(points), size))))
 
     def sdf(self, body: Body, points: np.ndarray, check: Callable[[], None]) -> np.ndarray:
         """Signed distance [M] at world points [M,3], from the SDF-only graph."""

@@ -45,10 +45,10 @@ class Settings:
     max_body_bytes: int = field(default=16384, metadata=_flag("request body limit; larger bodies get 413", 1))
     max_resolution: int = field(default=256, metadata=_flag("cap on a request's 'resolution'", 32))
     threads: int = field(
-        default=available_cores(), metadata=_flag("onnxruntime intra-op threads per network call", 1)
+        default=available_cores(), metadata=_flag("network calls run side by side, one core each", 1)
     )
-    # 4096: activations stay in cache (bench_serve.py: +10–30 % points/s over 65536)
-    chunk_points: int = field(default=4096, metadata=_flag("points per network call", 1))
+    # 1024: activations stay in cache (bench_serve.py: +10–25 % points/s over 4096, +40 % over 16384)
+    chunk_points: int = field(default=1024, metadata=_flag("points per network call", 1))
     band_lipschitz: float = field(
         default=2.0,
         metadata=_flag(
