@@ -8,7 +8,7 @@ import torch
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.body.skeleton import Skeleton
 from ngif_train.body.skinning import blend_transforms
-from ngif_train.model.affine import inverse_3x3, invert_affine, unpose
+from ngif_train.model.affine import inverse_3x3, unpose
 from ngif_train.model.config import ModelConfig, NetConfig
 from ngif_train.model.encoding import PositionalEncoding
 from ngif_train.model.features import joint_frames, root_frame, weighted_pose
@@ -26,11 +26,12 @@ def test_inverse_matches_linalg_inv_on_blended_transforms() -> None:
         pose, torch.zeros(4, 10, dtype=torch.float64), torch.randn(4, 3, dtype=torch.float64)
     )
     weights = torch.softmax(torch.randn(4, 500, 24, dtype=torch.float64) * 3, -1)
-    blended = blend_transforms(weights, transforms)
-    inv_rot, inv_trans = invert_affine(blended)
-    reference = torch.linalg.inv(blended)
+    points = torch.randn(4, 500, 3, dtype=torch.float64)
+    canonical, inv_rot = unpose(points, weights, transforms)
+    reference = torch.linalg.inv(blend_transforms(weights, transforms))
     assert torch.allclose(inv_rot, reference[..., :3, :3], atol=1e-10)
-    assert torch.allclose(inv_trans, reference[..., :3, 3], atol=1e-10)
+    expected = (reference[..., :3, :3] @ points[..., None])[..., 0] + reference[..., :3, 3]
+    assert torch.allclose(canonical, expected, atol=1e-10)
 
 
 def test_inverse_of_general_matrices_and_degenerate_guard() -> None:

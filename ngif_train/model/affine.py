@@ -1,7 +1,7 @@
 """Closed-form inverse of per-point blended affine transforms (no torch.inverse: exportable).
 
 For A x + t, the inverse is A⁻¹(x − t) with A⁻¹ = adj(A) / det(A) from the 3×3 cofactors. Only
-multiplies, adds and one division: standard ONNX ops, < 0.5 % of the MLP time.
+multiplies, adds and one division: standard ONNX ops, a few % of the MLP time.
 """
 
 import torch
@@ -38,16 +38,17 @@ def inverse_3x3(a: torch.Tensor) -> torch.Tensor:
     return (adj / det[..., None]).reshape(a.shape)
 
 
-def invert_affine(transforms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Inverse (A⁻¹, −A⁻¹t) of affine (..., 4, 4) transforms, as a (..., 3, 3) and a (..., 3)."""
-    inv = inverse_3x3(transforms[..., :3, :3])
-    return inv, -(inv @ transforms[..., :3, 3:])[..., 0]
+def apply_3x3(matrices: torch.Tensor, vectors: torch.Tensor) -> torch.Tensor:
+    """Per-point products (..., 3, 3) × (..., 3) as multiply-and-sum: onnxruntime runs batched
+    3×3 MatMuls several times slower."""
+    return (matrices * vectors[..., None, :]).sum(-1)
 
 
 def unpose(
     points: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Canonical points p̄ = (Σ wᵢBᵢ)⁻¹ p (B, N, 3) of posed points (B, N, 3) with blend weights
-    (B, N, 24) and joint transforms (B, 24, 4, 4), and the per-point inverse 3×3 (B, N, 3, 3)."""
-    inv_rot, inv_trans = invert_affine(blend_transforms(weights, transforms))
-    return (inv_rot @ points[..., None])[..., 0] + inv_trans, inv_rot
+    """Canonical points p̄ = (Σ wᵢBᵢ)⁻¹ p = A⁻¹(p − t) (B, N, 3) of posed points (B, N, 3) with
+    blend weights (B, N, 24) and joint transforms (B, 24, 4, 4), and the per-point A⁻¹ (B, N, 3, 3)."""
+    blended = blend_transforms(weights, transforms)
+    inv_rot = inverse_3x3(blended[..., :3, :3])
+    return apply_3x3(inv_rot, points - blended[..., :3, 3]), inv_rot

@@ -13,15 +13,17 @@ class PositionalEncoding(torch.nn.Module):
 
     def __init__(self, octaves: int, base_frequency: float) -> None:
         super().__init__()
-        self.register_buffer(
-            "frequencies", base_frequency * 2.0 ** torch.arange(octaves, dtype=torch.float32)
-        )
+        frequencies = base_frequency * 2.0 ** torch.arange(octaves, dtype=torch.float32)
+        self.register_buffer("frequencies", frequencies)
+        # x @ scale = the angles: ωₖ I₃ side by side, so each angle is one product plus zeros (exact).
+        # Derived, so not saved: checkpoints hold only `frequencies`.
+        self.register_buffer("scale", torch.kron(frequencies[None], torch.eye(3)), persistent=False)
 
     @property
     def out_dim(self) -> int:
         return 3 + 6 * int(self.frequencies.numel())
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """(..., 3) → (..., 3 + 6·octaves)."""
-        angles = (x[..., None, :] * self.frequencies[:, None]).flatten(-2)
+        """(..., 3) → (..., 3 + 6·octaves); angles ordered octave-major (ω₀x, ω₀y, ω₀z, ω₁x, …)."""
+        angles = x @ self.scale
         return torch.cat([x, torch.sin(angles), torch.cos(angles)], -1)

@@ -1,4 +1,9 @@
-"""Per-point inputs of the networks: root-frame points, joint distances and the weighted pose w∘θ."""
+"""Per-point inputs of the networks: root-frame points, joint distances and the weighted pose w∘θ.
+
+Per-point × per-joint features are written as matrix products with small per-pose matrices, not
+as broadcasts over (N, 24, 3): onnxruntime runs such broadcasts several times slower than the
+MLP layers around them (bench/bench_serve.py measures the served graph).
+"""
 
 import torch
 
@@ -8,9 +13,15 @@ _DIST_EPS = 1e-12  # inside the square root: finite gradients at a joint
 
 
 def joint_distances(points: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
-    """Euclidean distances (B, N, 24) from points (B, N, 3) to joints (B, 24, 3)."""
-    diff = points[:, :, None, :] - joints[:, None, :, :]
-    return torch.sqrt((diff * diff).sum(-1) + _DIST_EPS)
+    """Euclidean distances (B, N, 24) from points (B, N, 3) to joints (B, 24, 3).
+
+    ‖p − J‖² = ‖p‖² − 2 p·J + ‖J‖² with both relative to the first joint, so coordinates stay
+    within the body's extent whatever the translation (float32 error ≈ 1e-7 m² there).
+    """
+    origin = joints[:, :1]
+    p, j = points - origin, joints - origin
+    squared = (p * p).sum(-1, keepdim=True) - 2 * (p @ j.transpose(1, 2)) + (j * j).sum(-1)[:, None]
+    return torch.sqrt(squared.clamp_min(0) + _DIST_EPS)
 
 
 def joint_frames(points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
@@ -43,6 +54,8 @@ def weighted_pose(weights: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
 
     The root orientation is left out: turning the whole body must not change the canonical shape.
     """
-    batch = pose.shape[0]
-    local = pose.reshape(batch, 1, NUM_JOINTS, 3)[:, :, 1:]
-    return (weights[..., 1:, None] * local).flatten(-2)
+    batch, joints = pose.shape[0], NUM_JOINTS - 1
+    local = pose.reshape(batch, NUM_JOINTS, 3)[:, 1:]
+    # (B, 23, 69) block diagonal: row j holds θⱼ in columns 3j…3j+2, so the product is exact.
+    blocks = torch.eye(joints, dtype=pose.dtype, device=pose.device)[None, :, :, None] * local[:, None]
+    return weights[..., 1:] @ blocks.reshape(batch, joints, 3 * joints)

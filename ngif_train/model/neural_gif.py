@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import torch
 
 from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS, Skeleton, SkeletonData
-from ngif_train.model.affine import unpose
+from ngif_train.model.affine import apply_3x3, unpose
 from ngif_train.model.config import ModelConfig
 from ngif_train.model.features import (
     joint_distances,
@@ -125,7 +125,7 @@ class NeuralGIF(torch.nn.Module):
                 raise ValueError("this model has no normal network")
             canonical_normal = self.normal_net(q - origin, cond)
             # Normals map with the inverse transpose of the blended 3×3 (a rotation when rigid).
-            normal = safe_normalise((inv_rot.transpose(-1, -2) @ canonical_normal[..., None])[..., 0])
+            normal = safe_normalise(apply_3x3(inv_rot.transpose(-1, -2), canonical_normal))
         return Query(sdf=sdf, weights=weights, canonical=canonical, delta=delta, normals=normal)
 
     def sdf(
