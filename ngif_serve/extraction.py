@@ -132,8 +132,9 @@ def _close_surface(sampler: _Sampler, cells: np.ndarray, corners: np.ndarray) ->
             beyond = cells[(values.min(axis=1) <= 0) & (values.max(axis=1) >= 0)]
             beyond[:, axis] += step
             grown.append(beyond[(beyond[:, axis] >= 0) & (beyond[:, axis] < shape[axis])])
-        lin = np.unique(np.ravel_multi_index(np.concatenate(grown).T, shape))
-        cells = np.stack(np.unravel_index(lin[~member.reshape(-1)[lin]], shape), axis=-1)
+        reached = np.zeros(shape, dtype=bool)
+        reached[tuple(np.concatenate(grown).T)] = True
+        cells = np.argwhere(reached & ~member)
         member[tuple(cells.T)] = True
         corners = sampler.corners(cells, 1)
         found.append(cells)
@@ -162,16 +163,18 @@ def sample_sdf(
         stride //= 2
         sampler.begin_level()
         children = (2 * cells[:, None, :] + CORNERS[None]).reshape(-1, 3)
-        bound = np.array([lipschitz])  # one bound for all parents, or one per parent below
+        bound = np.full(len(cells), lipschitz)  # per parent
         if stride == 1 and fine_lipschitz is not None:
             steep = _slope(corners, 2 * plan.voxel) > steep_slope
             bound = np.where(steep, max(lipschitz, fine_lipschitz), fine_lipschitz)
-        if bound.max(initial=0) > 0:
+        keep = np.ones((len(cells), 8), dtype=bool)  # [M, o]; a bound of 0 culls nothing
+        for value in np.unique(bound[bound > 0]):  # at most two distinct bounds
             # Octant o of a parent can hold surface only if every parent corner c is within
-            # L · (farthest distance from c to the octant) of it.
-            reach = bound[:, None, None] * (stride * plan.voxel * CHILD_REACH)[None]  # [M or 1, o, c]
-            keep = (np.abs(corners)[:, None, :] <= reach).all(axis=-1)  # [M, o]
-            children = children[keep.reshape(-1)]
+            # L · (farthest distance from c to the octant) of it. (float32 one ulp up: never tighter)
+            reach = np.nextafter((value * stride * plan.voxel * CHILD_REACH).astype(np.float32), np.inf)
+            parents = bound == value
+            keep[parents] = (np.abs(corners[parents])[:, None, :] <= reach).all(axis=-1)
+        children = children[keep.reshape(-1)]
         corners = sampler.corners(children, stride)
         if stride == 1:
             cells = _close_surface(sampler, children, corners) if close else children
