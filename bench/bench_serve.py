@@ -42,25 +42,31 @@ def percentile(values: list[float], q: float) -> float:
 
 
 def latency(port: int, resolution: int, repeats: int) -> None:
-    poses = list(POSES.values())
+    names = list(POSES)
     stages: dict[str, list[float]] = {s: [] for s in STAGES}
-    grid = dense = 0
+    by_pose: dict[str, list[float]] = {name: [] for name in names}
+    queries: dict[str, tuple[int, int, int]] = {}  # pose → grid, normals, dense tight box
     for i in range(repeats):
-        reply = animate(port, poses[i % len(poses)], resolution=resolution)
+        name = names[i % len(names)]
+        reply = animate(port, POSES[name], resolution=resolution)
         assert reply.status == 200, reply.body[:300]
-        for name, ms in re.findall(r"(\w+);dur=([\d.]+)", reply.headers["server-timing"]):
-            stages[name].append(float(ms))
-        grid, dense = int(reply.headers["x-ngif-queries-grid"]), int(reply.headers["x-ngif-queries-dense"])
-        normals = int(reply.headers["x-ngif-queries-normals"])
+        for stage, ms in re.findall(r"(\w+);dur=([\d.]+)", reply.headers["server-timing"]):
+            stages[stage].append(float(ms))
+        by_pose[name].append(stages["total"][-1])
+        queries[name] = tuple(
+            int(reply.headers[f"x-ngif-queries-{kind}"]) for kind in ("grid", "normals", "dense")
+        )
     total = stages["total"]
     print(f"\n{resolution}³  ({repeats} requests, poses cycled)")
     print(f"  latency  p50 {percentile(total, 50):8.1f} ms   p95 {percentile(total, 95):8.1f} ms")
     print("  stages (p50 ms): " + "  ".join(f"{s} {statistics.median(stages[s]):.1f}" for s in STAGES[:-1]))
     cube = (resolution + 1) ** 3
-    print(
-        f"  queries (last): grid {grid:,} + normals {normals:,}; dense tight box {dense:,} "
-        f"({dense / grid:.1f}×), dense {resolution}³ cube {cube:,} ({cube / grid:.1f}×)"
-    )
+    print(f"  by pose: p50 ms, queries (grid + normals), fewer than dense tight box / {resolution}³ cube")
+    for name, (grid, normals, dense) in queries.items():
+        print(
+            f"    {name:15s} {statistics.median(by_pose[name]):8.1f} ms   {grid:9,} + {normals:7,}"
+            f"   {dense / grid:5.1f}× / {cube / grid:5.1f}×"
+        )
 
 
 def network_rate(model_path: Path, threads: int) -> None:

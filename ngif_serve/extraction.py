@@ -52,7 +52,7 @@ class _Sampler:
         self.sdf = sdf
         self.values = np.full(plan.node_shape, np.nan, dtype=np.float32)
         self.flat = self.values.reshape(-1)
-        self.pending = np.zeros(self.flat.shape, dtype=bool)  # scratch: nodes to evaluate
+        self.scratch = np.empty(self.flat.shape, dtype=np.int32)  # for `_distinct` (never read unset)
         _, ny, nz = plan.node_shape
         self.steps = np.array([ny * nz, nz, 1], dtype=np.int64)  # linear index of a node = index @ steps
         self.queries_per_level: list[int] = []
@@ -65,14 +65,20 @@ class _Sampler:
         lin = ((cells * stride) @ self.steps)[:, None] + (CORNERS * stride) @ self.steps
         lin = lin.reshape(-1)
         if evaluate:
-            self.pending[lin[np.isnan(self.flat[lin])]] = True
-            todo = np.flatnonzero(self.pending)
-            self.pending[todo] = False
+            todo = _distinct(lin[np.isnan(self.flat[lin])], self.scratch)
             if todo.size:
                 index = np.stack(np.unravel_index(todo, self.plan.node_shape), axis=-1)
                 self.flat[todo] = self.sdf(self.plan.points(index))
             self.queries_per_level[-1] += int(todo.size)
         return self.flat[lin].reshape(-1, 8)
+
+
+def _distinct(lin: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+    """The distinct values of indices ``lin``, in O(len(lin)) whatever the size of the grid:
+    each slot of ``scratch`` (int32, one per index value) ends up naming one position that holds it."""
+    order = np.arange(len(lin), dtype=np.int32)
+    scratch[lin] = order
+    return lin[scratch[lin] == order]
 
 
 def _needs_refinement(corners: np.ndarray, half_band: float) -> np.ndarray:
@@ -122,8 +128,9 @@ def _close_surface(sampler: _Sampler, cells: np.ndarray, corners: np.ndarray) ->
     of each surface component that already has a cell in the set, whatever the field's gradient.
     """
     shape = sampler.plan.cells
-    member = np.zeros(shape, dtype=bool)
-    member[tuple(cells.T)] = True
+    member = np.zeros(math.prod(shape), dtype=bool)
+    member[np.ravel_multi_index(cells.T, shape)] = True
+    scratch = np.empty(member.shape, dtype=np.int32)
     found = [cells]
     while len(cells):
         grown = []
@@ -132,10 +139,10 @@ def _close_surface(sampler: _Sampler, cells: np.ndarray, corners: np.ndarray) ->
             beyond = cells[(values.min(axis=1) <= 0) & (values.max(axis=1) >= 0)]
             beyond[:, axis] += step
             grown.append(beyond[(beyond[:, axis] >= 0) & (beyond[:, axis] < shape[axis])])
-        reached = np.zeros(shape, dtype=bool)
-        reached[tuple(np.concatenate(grown).T)] = True
-        cells = np.argwhere(reached & ~member)
-        member[tuple(cells.T)] = True
+        lin = np.ravel_multi_index(np.concatenate(grown).T, shape)
+        lin = _distinct(lin[~member[lin]], scratch)  # per round: work in the cells reached only
+        member[lin] = True
+        cells = np.stack(np.unravel_index(lin, shape), axis=-1)
         corners = sampler.corners(cells, 1)
         found.append(cells)
     return np.concatenate(found)
