@@ -2,7 +2,7 @@
 
 Chunks of points run side by side on a pool of worker threads, each call on one core: the graph
 is many small ops (24-joint features, 128-wide layers) that onnxruntime's intra-op threads split
-poorly, so one call per core gives 1.3–1.5× the points/s of one call on all cores
+poorly, so one call per core gives 1.4–1.9× the points/s of one call on all cores
 (``bench/bench_serve.py`` prints both).
 """
 
