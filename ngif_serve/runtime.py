@@ -66,6 +66,9 @@ class GraphSession:
         return dict(zip(self.outputs, results, strict=True))
 
 
+MIN_SPLIT = 512  # points: smaller chunks cost more in the hand-over to a worker than they save
+
+
 class ModelRuntime:
     """Chunked evaluation of an ngif model on ``threads`` cores; ``check`` runs before each chunk
     (deadlines). One runtime may serve several requests at once: their chunks share the pool."""
@@ -87,15 +90,17 @@ class ModelRuntime:
     def _chunked(
         self, session: GraphSession, name: str, body: Body, points: np.ndarray, check: Callable[[], None]
     ) -> np.ndarray:
-        """Run ``session`` on non-empty ``points`` in chunks (at least one per thread) and return
-        output ``name``; the first failing chunk's error is raised and the chunks not yet begun
-        are cancelled."""
-        size = min(self.chunk_points, -(-len(points) // self.threads))
+        """Run ``session`` on non-empty ``points`` in chunks (one per thread at least, of
+        ``MIN_SPLIT`` points at least) and return output ``name``; the first failing chunk's error
+        is raised and the chunks not yet begun are cancelled. One chunk runs on the caller's thread."""
+        size = min(self.chunk_points, max(-(-len(points) // self.threads), MIN_SPLIT))
 
         def run(start: int) -> np.ndarray:
             check()
             return session.run(body, np.ascontiguousarray(points[start : start + size]))[name]
 
+        if size >= len(points):
+            return run(0)
         return np.concatenate(list(self.pool.map(run, range(0, len(points), size))))
 
     def sdf(self, body: Body, points: np.ndarray, check: Callable[[], None]) -> np.ndarray:

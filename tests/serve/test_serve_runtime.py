@@ -1,0 +1,67 @@
+"""Chunked network calls: side by side on the pool, in order, small sets on the caller's thread,
+and a passed deadline stops the call."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fake_model import POSES
+
+from ngif_serve.graph_cut import prune_to_outputs
+from ngif_serve.model_file import read_model
+from ngif_serve.runtime import MIN_SPLIT, Body, GraphSession, ModelRuntime, session_options
+from ngif_serve.timing import DeadlineExceededError
+
+BODY = Body.of(POSES["walk"], [0.0] * 10, [0.0] * 3)
+
+
+@pytest.fixture(scope="module")
+def runtime(fake_model: Path) -> ModelRuntime:
+    model, info = read_model(fake_model)
+    return ModelRuntime(model, info, threads=2, chunk_points=MIN_SPLIT)
+
+
+def points(n: int) -> np.ndarray:
+    return np.random.default_rng(n).uniform(-1.0, 2.0, (n, 3)).astype(np.float32)
+
+
+def test_chunks_come_back_in_order(runtime: ModelRuntime, fake_model: Path) -> None:
+    model, _ = read_model(fake_model)
+    whole = GraphSession(prune_to_outputs(model, ["sdf"]), session_options(1))
+    query = points(7 * MIN_SPLIT + 13)  # 8 chunks on 2 workers, the last one short
+    threads: set[str] = set()
+
+    def check() -> None:
+        threads.add(threading.current_thread().name)
+
+    np.testing.assert_array_equal(runtime.sdf(BODY, query, check), whole.run(BODY, query)["sdf"])
+    assert threads and all(name.startswith("ngif-onnx") for name in threads)
+    normals = runtime.normals(BODY, query, check)
+    np.testing.assert_array_equal(
+        normals,
+        GraphSession(prune_to_outputs(model, ["normals"]), session_options(1)).run(BODY, query)["normals"],
+    )
+
+
+def test_a_small_set_runs_on_the_callers_thread(runtime: ModelRuntime) -> None:
+    threads: list[str] = []
+    runtime.sdf(BODY, points(MIN_SPLIT), lambda: threads.append(threading.current_thread().name))
+    assert threads == [threading.current_thread().name]
+
+
+def test_a_passed_deadline_stops_the_call(runtime: ModelRuntime) -> None:
+    passed: list[int] = []
+    lock = threading.Lock()
+
+    def check() -> None:  # like Deadline.check: once passed, it stays passed
+        with lock:
+            if len(passed) >= 2:
+                raise DeadlineExceededError("deadline passed")
+            passed.append(1)
+
+    with pytest.raises(DeadlineExceededError):
+        runtime.sdf(BODY, points(40 * MIN_SPLIT), check)
+    assert len(passed) == 2  # no chunk after the failure reached the network
