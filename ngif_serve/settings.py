@@ -2,22 +2,18 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
+from ngif_serve.cores import available_cores
 from ngif_serve.extraction import STEEP_SLOPE
 
 
 def default_model_path() -> Path:
     """The model shipped inside the package (``ngif_serve/models/default.onnx``)."""
     return Path(str(files("ngif_serve") / "models" / "default.onnx"))
-
-
-def available_cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def _flag(help_text: str, minimum: float | None = None, **argparse_kw: Any) -> dict[str, Any]:
@@ -45,7 +41,8 @@ class Settings:
     max_body_bytes: int = field(default=16384, metadata=_flag("request body limit; larger bodies get 413", 1))
     max_resolution: int = field(default=256, metadata=_flag("cap on a request's 'resolution'", 32))
     threads: int = field(
-        default=available_cores(), metadata=_flag("network calls run side by side, one core each", 1)
+        default=available_cores(),
+        metadata=_flag("network calls run side by side, one core each (default: the cores usable here)", 1),
     )
     # 1024: activations stay in cache (bench_serve.py: +10–25 % points/s over 4096, +40 % over 16384)
     chunk_points: int = field(default=1024, metadata=_flag("points per network call", 1))
