@@ -42,7 +42,7 @@ class Settings:
     max_resolution: int = field(default=256, metadata=_flag("cap on a request's 'resolution'", 32))
     threads: int = field(
         default=available_cores(),
-        metadata=_flag("network calls run side by side, one core each (default: the cores usable here)", 1),
+        metadata=_flag("network calls side by side, one core each; default: usable cores (cgroup quota)", 1),
     )
     # 1024: activations stay in cache (bench_serve.py: +10–25 % points/s over 4096, +40 % over 16384)
     chunk_points: int = field(default=1024, metadata=_flag("points per network call", 1))
