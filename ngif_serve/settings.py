@@ -44,7 +44,8 @@ class Settings:
         default=available_cores(),
         metadata=_flag("network calls side by side, one core each; default: usable cores (cgroup quota)", 1),
     )
-    # 1024: activations stay in cache (bench_serve.py: +10–25 % points/s over 4096, +40 % over 16384)
+    # 1024: as fast as 4096 side by side (bench_serve.py: within ±10 %), 17–20 % faster than 16384,
+    # and the small coarse levels still split over all workers
     chunk_points: int = field(default=1024, metadata=_flag("points per network call", 1))
     band_lipschitz: float = field(
         default=2.0,
