@@ -1,5 +1,8 @@
 """The synthetic subject: motion library, determinism, watertight scans, the dress is not LBS."""
 
+import re
+from pathlib import Path
+
 import igl
 import numpy as np
 import pytest
@@ -9,7 +12,16 @@ from ngif_train.body.mannequin import load_mannequin
 from ngif_train.body.skinning import skin_points
 from ngif_train.synth.garment import DressStyle, dress_mesh
 from ngif_train.synth.joint_limits import within_limits
-from ngif_train.synth.motions import MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS, motion_frames
+from ngif_train.synth.motions import (
+    FAMILIES,
+    MOTIONS,
+    OOD_MOTIONS,
+    PRESET_NAMES,
+    TEST_MOTIONS,
+    TRAIN_MOTIONS,
+    motion_frames,
+    motion_poses,
+)
 from ngif_train.synth.scan import body_parts
 from ngif_train.synth.subject import scan_frame
 
@@ -20,27 +32,71 @@ def body():
 
 
 def test_motion_library_is_plausible(body) -> None:
-    assert len(MOTIONS) >= 8
-    assert set(TRAIN_MOTIONS).isdisjoint(TEST_MOTIONS) and len(TEST_MOTIONS) == 2
+    assert len(TRAIN_MOTIONS) >= 40 and sum(MOTIONS[m].frames for m in TRAIN_MOTIONS) >= 1000
+    assert len(TEST_MOTIONS) >= 8 and OOD_MOTIONS == ("run", "kick")
     for name in MOTIONS:
-        poses, trans = motion_frames(name, 48, body.skeleton)
+        poses, trans = motion_frames(name, body.skeleton, n_frames=96)
         assert within_limits(poses).all(), name
-        step = np.abs(np.diff(np.vstack([poses, poses[:1]]), axis=0)).max()
+        step = np.abs(np.diff(poses, axis=0)).max()
         assert step < 0.4, f"{name} jumps by {step:.2f} rad between frames"
         assert np.isfinite(trans).all()
-        assert np.ptp(poses, axis=0).max() > 0.2, f"{name} barely moves"
+        assert np.ptp(poses, axis=0).max() > 0.05, f"{name} barely moves"
+
+
+def test_library_covers_the_families_and_holds_out_whole_sequences(body) -> None:
+    families = {MOTIONS[m].family for m in TRAIN_MOTIONS}
+    for family in ("walk", "run", "leg_raise", "squat", "lunge", "sit", "torso", "arm_raise", "wave", "turn"):
+        assert family in families
+    assert any("+" in f for f in families), "no combined arm and leg motions"
+    assert len({*TRAIN_MOTIONS, *TEST_MOTIONS, *OOD_MOTIONS}) == len(MOTIONS)
+    for name in TEST_MOTIONS:
+        assert MOTIONS[name].family in FAMILIES
+    train = np.concatenate([motion_poses(m) for m in TRAIN_MOTIONS])
+    for name in TEST_MOTIONS + OOD_MOTIONS:
+        spec = MOTIONS[name]
+        assert all(MOTIONS[m].params != spec.params for m in TRAIN_MOTIONS), f"{name} is a training sequence"
+        gap = np.abs(motion_poses(name)[:, None] - train[None]).max(-1).min()
+        assert gap > 1e-3, f"{name} repeats a training frame"
+
+
+def _viewer_presets() -> dict[str, np.ndarray]:
+    """The viewer's presets as SMPL poses, read from viewer.js (its sliders and preset table)."""
+    js = (Path(__file__).parents[1] / "ngif_serve" / "static" / "viewer.js").read_text()
+    sliders = {
+        label: (int(joint), int(axis), int(sign))
+        for label, joint, axis, sign in re.findall(r'\["([^"]+)", (\d+), (\d), (-?1),', js)
+    }
+    table = js[js.index("const PRESETS = {") : js.index("};", js.index("const PRESETS = {"))]
+    presets = {}
+    for name, body in re.findall(r'"?([\w-]+)"?: \{([^}]*)\}', table):
+        pose = np.zeros(72)
+        for label, degrees in re.findall(r'"([^"]+)": (-?\d+)', body):
+            joint, axis, sign = sliders[label]
+            pose[3 * joint + axis] += sign * np.radians(float(degrees))
+        presets[name] = pose
+    return presets
+
+
+def test_viewer_presets_are_in_the_training_distribution() -> None:
+    presets = _viewer_presets()
+    assert set(presets) == set(PRESET_NAMES)
+    train = np.concatenate([motion_poses(m) for m in TRAIN_MOTIONS])
+    for name, pose in presets.items():
+        gap = np.abs(train - pose).max(-1).min()
+        assert gap < 0.15, f"viewer preset {name}: nearest training frame differs by {gap:.2f} rad"
 
 
 def _frames(body, motions, per_motion):
     for name in motions:
-        poses, trans = motion_frames(name, per_motion, body.skeleton)
+        poses, trans = motion_frames(name, body.skeleton, n_frames=per_motion)
         yield from ((name, poses[k], trans[k]) for k in range(per_motion))
 
 
-def test_scans_are_watertight_for_every_motion(body) -> None:
+def test_scans_are_watertight_for_every_family(body) -> None:
     parts = body_parts(body.faces)
+    one_per_family = {MOTIONS[m].family: m for m in TRAIN_MOTIONS + OOD_MOTIONS}
     for garment in ("dress", "none"):
-        for name, pose, transl in _frames(body, MOTIONS, 1 if garment == "none" else 2):
+        for name, pose, transl in _frames(body, one_per_family.values(), 1 if garment == "none" else 2):
             scan = scan_frame(body, parts, pose, transl, garment, seed=0)
             assert scan.is_watertight and scan.is_winding_consistent, (garment, name)
             assert scan.volume > 0.05, (garment, name)
@@ -48,7 +104,7 @@ def test_scans_are_watertight_for_every_motion(body) -> None:
 
 def test_subject_is_deterministic(body) -> None:
     parts = body_parts(body.faces)
-    poses, trans = motion_frames("walk", 8, body.skeleton)
+    poses, trans = motion_frames("walk_00", body.skeleton, n_frames=8)
     a = scan_frame(body, parts, poses[3], trans[3], "dress", seed=7)
     b = scan_frame(body, parts, poses[3], trans[3], "dress", seed=7)
     c = scan_frame(body, parts, poses[3], trans[3], "dress", seed=8)
@@ -70,7 +126,7 @@ def test_dress_is_not_skinned_rest_dress(body) -> None:
 
     fk = Skeleton(body.skeleton, torch.float64)
     gaps = []
-    for _name, pose, transl in _frames(body, TEST_MOTIONS, 6):
+    for _name, pose, transl in _frames(body, OOD_MOTIONS, 6):
         vertices, joints = body.pose(pose, transl)
         true = dress_mesh(vertices[0], body.weights, joints[0], pose, DressStyle())
         _, transforms = fk(

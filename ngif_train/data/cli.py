@@ -7,9 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ngif_train.cli_errors import run_cli
-from ngif_train.synth.motions import MOTIONS, TEST_MOTIONS
-
-DEFAULT_FRAMES = 24
+from ngif_train.synth.motions import MOTIONS, OOD_MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -23,14 +21,13 @@ def _parser() -> argparse.ArgumentParser:
             nargs="+",
             choices=sorted(MOTIONS),
             metavar="NAME",
-            help=f"library motions to include (default: all {len(MOTIONS)}; "
-            f"held out for testing: {', '.join(TEST_MOTIONS)})",
+            help=f"library motions to include (default: all {len(MOTIONS)}: {len(TRAIN_MOTIONS)} to train, "
+            f"{len(TEST_MOTIONS)} held out, out of distribution: {', '.join(OOD_MOTIONS)})",
         )
         s.add_argument(
             "--frames",
             type=int,
-            default=DEFAULT_FRAMES,
-            help=f"frames per motion cycle (default {DEFAULT_FRAMES})",
+            help="frames per motion (default: each motion's own count, 8 to 20)",
         )
         s.add_argument(
             "--poses",
@@ -87,7 +84,7 @@ def _parser() -> argparse.ArgumentParser:
 def _synth(args: argparse.Namespace) -> None:
     from ngif_train.synth.subject import synthesize_subject
 
-    if args.frames < 1:
+    if args.frames is not None and args.frames < 1:
         raise ValueError("--frames must be at least 1")
     r = synthesize_subject(
         args.out,

@@ -3,7 +3,7 @@
 SUBJECT/
   subject.json          name, body, garment, provenance
   smpl_params.npz       frame_ids (F,), motions (F,), poses (F, 72), betas (F, 10), trans (F, 3)
-  split.json            {"train": [motion, ...], "test": [motion, ...]}  (whole motions)
+  split.json            {"train": [motion, ...], "test": [...], "ood": [...]}  (whole motions)
   body.npz              the canonical body: vertices, faces, weights (V, 24), rest_joints,
                         joint_dirs, parents, betas
   scans/FRAME.ply       one watertight scan per frame, world coordinates, metres, y up
@@ -44,10 +44,12 @@ class SubjectParams:
 
 @dataclass(frozen=True)
 class Split:
-    """Whole motions for training and for testing."""
+    """Whole motions for training, for testing (unseen sequences of the trained kinds of motion)
+    and out of distribution (motions beyond the training ranges, reported apart)."""
 
     train: tuple[str, ...]
     test: tuple[str, ...]
+    ood: tuple[str, ...] = ()
 
 
 def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
@@ -155,20 +157,23 @@ class SubjectDir:
     def write_split(self, split: Split) -> None:
         atomic_write_text(
             self.split_path,
-            json.dumps({"train": list(split.train), "test": list(split.test)}, indent=2) + "\n",
+            json.dumps(
+                {"train": list(split.train), "test": list(split.test), "ood": list(split.ood)}, indent=2
+            )
+            + "\n",
         )
 
     def read_split(self) -> Split:
         try:
             raw = json.loads(self.split_path.read_text())
-            return Split(train=tuple(raw["train"]), test=tuple(raw["test"]))
+            return Split(train=tuple(raw["train"]), test=tuple(raw["test"]), ood=tuple(raw.get("ood", ())))
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise DataError(
                 f"{self.split_path}: not a split file with 'train' and 'test' lists ({exc})"
             ) from exc
 
     def frames(self, part: str | None = None) -> tuple[str, ...]:
-        """Frame ids of the whole subject, or of the motions of split part 'train' / 'test'."""
+        """Frame ids of the whole subject, or of the motions of split part 'train' / 'test' / 'ood'."""
         params = self.read_params()
         if part is None:
             return params.frame_ids

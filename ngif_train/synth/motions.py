@@ -1,31 +1,35 @@
-"""The motion library: named, smooth, periodic SMPL motions within the joint limits.
+"""The motion library: parametric motion families, and the sequences drawn from them.
 
-Each motion is a function of the phase φ ∈ [0, 2π) giving joint rotations; `motion_frames`
-samples it, then places the body on the floor (the lowest foot joint keeps its rest height,
-plus a hop where the motion has one). The split holds out whole motions (docs/data.md).
+A *family* maps the phase φ and a parameter set (amplitudes, which leg, which direction) to joint
+rotations; a *sequence* is one family with fixed parameters, a phase offset, a number of cycles
+(its speed), a body turn and a frame count. `motion_frames` samples a sequence and places the body
+on the floor (the lowest foot joint keeps its rest height, plus a hop where the motion has one).
+
+Three disjoint sets of sequences (docs/data.md):
+- TRAIN_MOTIONS: many sequences per family, parameters drawn from the family's ranges;
+- TEST_MOTIONS: sequences of the same families with new amplitudes, speeds, phases, turns and
+  family combinations, never trained on (the paper's protocol: unseen sequences);
+- OOD_MOTIONS: `run` and `kick`, whose amplitudes lie beyond every training range
+  (out-of-distribution, reported apart, never trained on).
+Every viewer preset (T-pose, A-pose, Walk, Wave, Sit) is held, with a small sway, in TRAIN_MOTIONS.
 """
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
 from ngif_train.body.skeleton import JOINT_NAMES, NUM_BETAS, Skeleton, SkeletonData
+from ngif_train.synth.joint_limits import JOINT_LIMITS
 
 _J = {name: i for i, name in enumerate(JOINT_NAMES)}
 _FOOT_JOINTS = [_J[n] for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
-ARMS_DOWN = 1.25  # shoulder z rotation that lowers the arms from the T-pose to beside the body
+ARMS_DOWN = 1.25  # shoulder elevation (below the T-pose) of arms hanging beside the body
+_ARM_JOINTS = ("left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "neck", "head")
 
-
-@dataclass(frozen=True)
-class Motion:
-    """A periodic motion: rotations per joint as functions of phase, a hop height and a stride."""
-
-    name: str
-    rotations: Callable[[np.ndarray], dict[str, np.ndarray]]  # phase (N,) → joint → (N, 3)
-    hop: Callable[[np.ndarray], np.ndarray] | None = None  # phase → height above the floor (m)
-    stride: float = 0.0  # forward (+z) travel per cycle, metres
+Rotations = dict[str, np.ndarray]  # joint name → (N, 3) axis-angle
+Params = dict[str, float]
 
 
 def _v(x: np.ndarray | float = 0.0, y: np.ndarray | float = 0.0, z: np.ndarray | float = 0.0) -> np.ndarray:
@@ -33,217 +37,471 @@ def _v(x: np.ndarray | float = 0.0, y: np.ndarray | float = 0.0, z: np.ndarray |
     return np.stack([x, y, z], -1)
 
 
-def _arms(phi: np.ndarray, swing: float, bend: float) -> dict[str, np.ndarray]:
-    """Arms down beside the body, swinging in opposition to the legs, elbows bent by `bend`."""
-    s = np.sin(phi)
+def _arm(side: str, elevation, forward=0.0, elbow=0.0) -> Rotations:
+    """One arm: `elevation` above the T-pose (−ARMS_DOWN hangs, 0 is the T, 1.5 overhead),
+    `forward` swing (rad), `elbow` bend (rad ≥ 0)."""
+    s = 1.0 if side == "left" else -1.0
     return {
-        "left_shoulder": _v(0, -swing * s, -ARMS_DOWN),
-        "right_shoulder": _v(0, -swing * s, ARMS_DOWN),
-        "left_elbow": _v(0, -bend - 0.2 * bend * s, 0),
-        "right_elbow": _v(0, bend - 0.2 * bend * s, 0),
+        f"{side}_shoulder": _v(0, -s * np.asarray(forward), s * np.asarray(elevation)),
+        f"{side}_elbow": _v(0, -s * np.asarray(elbow), 0),
     }
 
 
-def _gait(phi: np.ndarray, hip: float, knee: float, swing: float, bend: float, lean: float) -> dict:
+def _arms(elevation, forward=0.0, elbow=0.0) -> Rotations:
+    return {**_arm("left", elevation, forward, elbow), **_arm("right", elevation, forward, elbow)}
+
+
+def _leg(side: str, flexion, abduction=0.0, knee=0.0, ankle=0.0) -> Rotations:
+    """One leg: hip `flexion` forward (negative: backward), `abduction` outward, `knee` bend."""
+    s = 1.0 if side == "left" else -1.0
+    return {
+        f"{side}_hip": _v(-np.asarray(flexion), 0, s * np.asarray(abduction)),
+        f"{side}_knee": _v(np.asarray(knee) + 0.05),
+        f"{side}_ankle": _v(ankle),
+    }
+
+
+def _spine(bend=0.0, side=0.0, twist=0.0) -> Rotations:
+    """Forward `bend`, `side` bend and `twist`, spread over the three spine joints."""
+    third = _v(np.asarray(bend) / 3, np.asarray(twist) / 3, np.asarray(side) / 3)
+    return {"spine1": third, "spine2": third, "spine3": third}
+
+
+def _ease(phi: np.ndarray) -> np.ndarray:
+    """0 → 1 → 0 over one cycle, smooth at both ends."""
+    return 0.5 - 0.5 * np.cos(phi)
+
+
+def _side(p: Params) -> tuple[str, str]:
+    return ("left", "right") if p.get("right", 0.0) < 0.5 else ("right", "left")
+
+
+# -- families --------------------------------------------------------------------------------
+def _gait(phi: np.ndarray, p: Params) -> Rotations:
+    """Walking or running: legs in antiphase, arms swinging against them."""
     s, c = np.sin(phi), np.cos(phi)
     return {
-        "left_hip": _v(-hip * s - 0.1 * hip),
-        "right_hip": _v(hip * s - 0.1 * hip),
-        "left_knee": _v(knee * np.clip(-c, 0, None) + 0.05),
-        "right_knee": _v(knee * np.clip(c, 0, None) + 0.05),
-        "left_ankle": _v(0.15 * s),
-        "right_ankle": _v(-0.15 * s),
-        "pelvis": _v(lean, 0.1 * s),
-        "spine2": _v(0.3 * lean, -0.08 * s),
-        **_arms(phi, swing, bend),
+        **_leg("left", p["hip"] * s + 0.1 * p["hip"], 0, p["knee"] * np.clip(-c, 0, None), -0.15 * s),
+        **_leg("right", -p["hip"] * s + 0.1 * p["hip"], 0, p["knee"] * np.clip(c, 0, None), 0.15 * s),
+        "pelvis": _v(p["lean"], 0.1 * s),
+        "spine2": _v(0.3 * p["lean"], -0.08 * s),
+        **_arm("left", p["arms"], -p["swing"] * s, p["elbow"] * (1 + 0.2 * s)),
+        **_arm("right", p["arms"], p["swing"] * s, p["elbow"] * (1 - 0.2 * s)),
     }
 
 
-def _walk(phi: np.ndarray) -> dict:
-    return _gait(phi, hip=0.45, knee=0.7, swing=0.35, bend=0.25, lean=0.03)
-
-
-def _run(phi: np.ndarray) -> dict:
-    return _gait(phi, hip=0.6, knee=1.4, swing=0.6, bend=1.4, lean=0.12)
-
-
-def _march(phi: np.ndarray) -> dict:
-    """High knees on the spot."""
-    up_l, up_r = np.clip(np.sin(phi), 0, None), np.clip(-np.sin(phi), 0, None)
+def _leg_raise(phi: np.ndarray, p: Params) -> Rotations:
+    """One leg lifted front, sideways or back (`direction` 0 / 1 / 2), knee chambered on the way."""
+    leg, other = _side(p)
+    lift = _ease(phi)
+    chamber = p["chamber"] * 4 * lift * (1 - lift)  # bent on the way, straight at the top
+    direction = int(p["direction"])
+    flexion = (p["height"], 0.1 * p["height"], -p["height"])[direction] * lift
+    abduction = (0.0, p["height"], 0.0)[direction] * lift
     return {
-        "left_hip": _v(-1.2 * up_l),
-        "right_hip": _v(-1.2 * up_r),
-        "left_knee": _v(1.5 * up_l),
-        "right_knee": _v(1.5 * up_r),
-        **_arms(phi, 0.5, 1.0),
+        **_leg(leg, flexion, abduction, chamber + (0.4 * p["height"] * lift if direction == 2 else 0)),
+        **_leg(other, 0.0, 0.0, 0.15 * lift),
+        "pelvis": _v(-0.15 * flexion, 0, -0.1 * abduction * (1 if leg == "left" else -1)),
+        **_spine(bend=0.3 * flexion),
+        **_arms(-ARMS_DOWN + (ARMS_DOWN + p["arms"]) * lift, 0.3 * lift, 0.6 * lift),
     }
 
 
-def _jumping_jacks(phi: np.ndarray) -> dict:
-    open_ = 0.5 - 0.5 * np.cos(phi)  # 0 closed, 1 open
+def _squat(phi: np.ndarray, p: Params) -> Rotations:
+    d = p["depth"] * _ease(phi)
     return {
-        "left_hip": _v(0, 0, 0.35 * open_),
-        "right_hip": _v(0, 0, -0.35 * open_),
-        "left_shoulder": _v(0, 0, -ARMS_DOWN + 2.5 * open_ * 0.98),
-        "right_shoulder": _v(0, 0, ARMS_DOWN - 2.5 * open_ * 0.98),
-        "left_knee": _v(0.1 * open_),
-        "right_knee": _v(0.1 * open_),
+        **_leg("left", 1.3 * d, 0.12 * d, 1.9 * d, -0.5 * d),
+        **_leg("right", 1.3 * d, 0.12 * d, 1.9 * d, -0.5 * d),
+        **_spine(bend=0.4 * d),
+        **_arms(-ARMS_DOWN + (ARMS_DOWN + p["arms"]) * d / max(p["depth"], 1e-6), p["forward"] * d, 0.3 * d),
     }
 
 
-def _squat(phi: np.ndarray) -> dict:
-    d = 0.5 - 0.5 * np.cos(phi)  # depth 0..1
+def _lunge(phi: np.ndarray, p: Params) -> Rotations:
+    """A forward (`direction` 0) or side (1) lunge with one leg."""
+    leg, other = _side(p)
+    d = p["depth"] * _ease(phi)
+    if p["direction"] < 0.5:
+        legs = {**_leg(leg, 1.0 * d, 0, 1.3 * d, -0.3 * d), **_leg(other, -0.45 * d, 0, 0.9 * d, 0.3 * d)}
+    else:
+        legs = {**_leg(leg, 0.4 * d, 0.6 * d, 1.2 * d), **_leg(other, 0.0, 0.35 * d, 0.05)}
+    return {**legs, **_spine(bend=0.2 * d), **_arms(-ARMS_DOWN + p["arms"] * d, 0.3 * d, 0.4 * d)}
+
+
+def _sit(phi: np.ndarray, p: Params) -> Rotations:
+    """Sitting down and getting up; the seat is not modelled (the feet stay on the floor)."""
+    d = _ease(phi)
     return {
-        "left_hip": _v(-1.3 * d, 0, 0.1 * d),
-        "right_hip": _v(-1.3 * d, 0, -0.1 * d),
-        "left_knee": _v(1.9 * d),
-        "right_knee": _v(1.9 * d),
-        "left_ankle": _v(-0.5 * d),
-        "right_ankle": _v(-0.5 * d),
-        "spine1": _v(0.3 * d),
-        "left_shoulder": _v(0, -1.4 * d, -ARMS_DOWN * (1 - d)),
-        "right_shoulder": _v(0, 1.4 * d, ARMS_DOWN * (1 - d)),
+        **_leg("left", p["hip"] * d, 0.08 * d, p["knee"] * d),
+        **_leg("right", p["hip"] * d, 0.08 * d, p["knee"] * d),
+        **_spine(bend=p["lean"] * d),
+        **_arms(-ARMS_DOWN + (ARMS_DOWN + p["arms"]) * d, 0.4 * d, p["elbow"] * d),
     }
 
 
-def _arm_raises(phi: np.ndarray) -> dict:
-    """Arms up over the head to the sides, then forward, in one cycle."""
-    side = np.clip(np.sin(phi), 0, None)
-    front = np.clip(-np.sin(phi), 0, None)
+def _torso(phi: np.ndarray, p: Params) -> Rotations:
+    """Bows, side bends and twists of the spine (amplitudes may be zero), arms held at `arms`."""
+    s = np.sin(phi)
+    bow = p["bow"] * _ease(phi)
     return {
-        "left_shoulder": _v(0, -1.4 * front, -ARMS_DOWN + 2.6 * side),
-        "right_shoulder": _v(0, 1.4 * front, ARMS_DOWN - 2.6 * side),
-        "spine3": _v(-0.1 * side),
+        "pelvis": _v(0.6 * bow),
+        **_spine(bend=0.4 * bow, side=p["side"] * s, twist=p["twist"] * np.sin(phi + p["offset"])),
+        "neck": _v(-0.3 * bow),
+        **_arms(p["arms"], 0.5 * bow, p["elbow"]),
     }
 
 
-def _torso_twist(phi: np.ndarray) -> dict:
-    t = np.sin(phi)
+def _arm_raise(phi: np.ndarray, p: Params) -> Rotations:
+    """Both arms raised from beside the body to `high`, in a direction between sideways and
+    forward (`forward`), the right arm `lag` behind the left."""
+    out: Rotations = {}
+    for side, shift in (("left", 0.0), ("right", p["lag"])):
+        t = _ease(phi - shift)
+        out |= _arm(side, -ARMS_DOWN + (ARMS_DOWN + p["high"]) * t, p["forward"] * t, p["elbow"] * t)
+    return out
+
+
+def _wave(phi: np.ndarray, p: Params) -> Rotations:
+    """One arm up at `high`, the forearm waving; the other arm down; the head turning."""
+    arm, other = _side(p)
     return {
-        "spine1": _v(0, 0.25 * t),
-        "spine2": _v(0, 0.25 * t),
-        "spine3": _v(0, 0.25 * t),
-        "left_shoulder": _v(0, -0.2 * t, -0.6),
-        "right_shoulder": _v(0, -0.2 * t, 0.6),
-        "left_elbow": _v(0, -1.2),
-        "right_elbow": _v(0, 1.2),
-        "left_hip": _v(0, 0, 0.12),
-        "right_hip": _v(0, 0, -0.12),
+        **_arm(arm, p["high"], 0.2, p["elbow"] + 0.35 * np.sin(2 * phi)),
+        **_arm(other, p["low"], 0.1, 0.2),
+        "neck": _v(0, p["head"] * np.sin(phi)),
     }
 
 
-def _kick(phi: np.ndarray) -> dict:
-    """A front kick with the right leg: chamber, extend, return."""
-    lift = np.clip(np.sin(phi), 0, None)
-    chamber = np.clip(np.sin(2 * phi), 0, None) * (phi < np.pi)
+def _turn(phi: np.ndarray, p: Params) -> Rotations:
+    """Turning the whole body about the vertical by `angle` and back, stepping a little."""
+    s = np.sin(2 * phi)
     return {
-        "right_hip": _v(-1.3 * lift),
-        "right_knee": _v(1.2 * chamber + 0.05),
-        "left_knee": _v(0.15 * lift),
-        "pelvis": _v(-0.15 * lift),
-        "spine2": _v(0.2 * lift),
-        "left_shoulder": _v(0, -0.5 * lift, -ARMS_DOWN + 0.5 * lift),
-        "right_shoulder": _v(0, 0.5 * lift, ARMS_DOWN - 0.5 * lift),
-        "left_elbow": _v(0, -1.2 * lift),
-        "right_elbow": _v(0, 1.2 * lift),
+        "pelvis": _v(0, p["angle"] * _ease(phi)),
+        **_leg("left", 0.25 * np.clip(s, 0, None), 0, 0.5 * np.clip(s, 0, None)),
+        **_leg("right", 0.25 * np.clip(-s, 0, None), 0, 0.5 * np.clip(-s, 0, None)),
+        **_arms(p["arms"], 0.1, p["elbow"]),
     }
 
 
-def _bow(phi: np.ndarray) -> dict:
-    d = 0.5 - 0.5 * np.cos(phi)
+def _hold(phi: np.ndarray, p: Params) -> Rotations:
+    """A viewer preset (`preset` index into PRESET_NAMES) with a small sway of the body."""
+    s, c = np.sin(phi), np.cos(phi)
+    sway = p["sway"]
+    out = {
+        key: np.broadcast_to(value, (len(phi), 3)).copy() for key, value in _preset(int(p["preset"])).items()
+    }
+    for joint, axis, wave in (
+        ("spine2", 2, s),
+        ("left_shoulder", 2, c),
+        ("right_shoulder", 2, -s),
+        ("left_elbow", 1, -np.abs(s)),
+        ("right_elbow", 1, np.abs(c)),
+        ("left_hip", 0, s),
+        ("right_hip", 0, c),
+        ("neck", 1, s),
+    ):
+        out.setdefault(joint, np.zeros((len(phi), 3)))[:, axis] += sway * wave
+    return out
+
+
+# The viewer's presets (ngif_serve/static/viewer.js), as joint rotations.
+PRESET_NAMES = ("T-pose", "A-pose", "Walk", "Wave", "Sit")
+_D = np.pi / 180
+
+
+def _preset(index: int) -> Rotations:
+    name = PRESET_NAMES[index]
+    if name == "T-pose":
+        return {}
+    if name == "A-pose":
+        return _arms(-45 * _D)
+    if name == "Walk":
+        return {
+            **_arms(-70 * _D, 0, 15 * _D),
+            **_leg("left", 25 * _D, 0, 10 * _D - 0.05),
+            **_leg("right", -15 * _D, 0, 25 * _D - 0.05),
+        }
+    if name == "Wave":
+        return {**_arm("left", -70 * _D), **_arm("right", 110 * _D, 0, 70 * _D), "neck": _v(0, -20 * _D)}
     return {
-        "pelvis": _v(0.5 * d),
-        "spine1": _v(0.15 * d),
-        "spine2": _v(0.15 * d),
-        "left_hip": _v(-0.1 * d),
-        "right_hip": _v(-0.1 * d),
-        "neck": _v(-0.3 * d),
-        "left_shoulder": _v(0, -0.6 * d, -ARMS_DOWN),
-        "right_shoulder": _v(0, 0.6 * d, ARMS_DOWN),
+        **_arms(-60 * _D, 0, 40 * _D),
+        **_leg("left", 90 * _D, 0, 90 * _D - 0.05),
+        **_leg("right", 90 * _D, 0, 90 * _D - 0.05),
     }
 
 
-def _lunge(phi: np.ndarray) -> dict:
-    """Forward lunge with the left leg."""
-    d = 0.5 - 0.5 * np.cos(phi)
-    return {
-        "left_hip": _v(-1.0 * d),
-        "left_knee": _v(1.3 * d + 0.05),
-        "right_hip": _v(0.45 * d),
-        "right_knee": _v(0.9 * d + 0.05),
-        "right_ankle": _v(0.3 * d),
-        "left_ankle": _v(-0.3 * d),
-        "left_shoulder": _v(0, 0, -ARMS_DOWN + 0.2 * d),
-        "right_shoulder": _v(0, 0, ARMS_DOWN - 0.2 * d),
-    }
+def _prefixed(table: dict, prefix: str) -> dict:
+    return {prefix + k: v for k, v in table.items()}
 
 
-def _side_step(phi: np.ndarray) -> dict:
-    """Stepping the legs apart and together with arms swinging out to the sides."""
-    o = np.clip(np.sin(phi), 0, None)
-    return {
-        "left_hip": _v(-0.1 * o, 0, 0.45 * o),
-        "right_hip": _v(-0.1 * o, 0, -0.25 * o),
-        "left_knee": _v(0.3 * o + 0.05),
-        "right_knee": _v(0.2 * o + 0.05),
-        "pelvis": _v(0, 0, -0.08 * o),
-        "left_shoulder": _v(0, 0, -ARMS_DOWN + 0.9 * o),
-        "right_shoulder": _v(0, 0, ARMS_DOWN - 0.9 * o),
-    }
+def _unprefixed(p: Params, prefix: str) -> Params:
+    return {k[len(prefix) :]: v for k, v in p.items() if k.startswith(prefix)}
 
 
-def _hop(height: float) -> Callable[[np.ndarray], np.ndarray]:
-    return lambda phi: height * np.clip(np.sin(phi), 0, None) ** 2
+def _combo(first: str, second: str) -> Callable[[np.ndarray, Params], Rotations]:
+    """Legs and spine of family `first`, arms and head of family `second` (parameters prefixed a_/b_)."""
+
+    def rotations(phi: np.ndarray, p: Params) -> Rotations:
+        a = FAMILIES[first].rotations(phi, _unprefixed(p, "a_"))
+        b = FAMILIES[second].rotations(phi, _unprefixed(p, "b_"))
+        legs = {k: v for k, v in a.items() if k not in _ARM_JOINTS}
+        arms = {k: v for k, v in b.items() if k in _ARM_JOINTS}
+        for k, v in b.items():  # the spine of both: a walk with a twist
+            if k.startswith("spine"):
+                legs[k] = legs.get(k, 0.0) + v
+        return {**legs, **arms}
+
+    return rotations
 
 
-MOTIONS: dict[str, Motion] = {
-    m.name: m
-    for m in (
-        Motion("walk", _walk, stride=1.2),
-        Motion("run", _run, hop=lambda phi: 0.06 * np.abs(np.sin(phi)), stride=2.2),
-        Motion("march", _march),
-        Motion("jumping_jacks", _jumping_jacks, hop=_hop(0.12)),
-        Motion("squat", _squat),
-        Motion("arm_raises", _arm_raises),
-        Motion("torso_twist", _torso_twist),
-        Motion("kick", _kick),
-        Motion("bow", _bow),
-        Motion("lunge", _lunge),
-        Motion("side_step", _side_step),
+@dataclass(frozen=True)
+class Family:
+    """A parametric motion: rotations of (phase, params), ranges of its continuous parameters
+    (choices: the discrete ones), a hop height and a forward travel per cycle."""
+
+    name: str
+    rotations: Callable[[np.ndarray, Params], Rotations]
+    ranges: dict[str, tuple[float, float]]
+    choices: dict[str, tuple[float, ...]] = field(default_factory=dict)
+    hop: Callable[[np.ndarray, Params], np.ndarray] | None = None
+    stride: Callable[[Params], float] | None = None
+
+
+def _run_hop(phi: np.ndarray, p: Params) -> np.ndarray:
+    return p["hop"] * np.abs(np.sin(phi))
+
+
+FAMILIES: dict[str, Family] = {
+    f.name: f
+    for f in (
+        Family(
+            "walk",
+            _gait,
+            {
+                "hip": (0.2, 0.5),
+                "knee": (0.3, 0.8),
+                "swing": (0.1, 0.45),
+                "elbow": (0.05, 0.5),
+                "lean": (0.0, 0.08),
+                "arms": (-1.3, -0.9),
+            },
+            stride=lambda p: 2.6 * p["hip"],
+        ),
+        Family(
+            "run",
+            _gait,
+            {
+                "hip": (0.35, 0.55),
+                "knee": (0.8, 1.15),
+                "swing": (0.3, 0.55),
+                "elbow": (0.7, 1.2),
+                "lean": (0.05, 0.12),
+                "arms": (-1.3, -1.0),
+                "hop": (0.02, 0.05),
+            },
+            hop=_run_hop,
+            stride=lambda p: 3.6 * p["hip"],
+        ),
+        Family(
+            "leg_raise",
+            _leg_raise,
+            {"height": (0.3, 1.0), "chamber": (0.0, 0.9), "arms": (-1.2, -0.2)},
+            {"right": (0.0, 1.0), "direction": (0.0, 1.0, 2.0)},
+        ),
+        Family("squat", _squat, {"depth": (0.4, 1.0), "arms": (-1.25, 0.0), "forward": (0.0, 1.4)}),
+        Family(
+            "lunge",
+            _lunge,
+            {"depth": (0.4, 1.0), "arms": (0.0, 1.2)},
+            {"right": (0.0, 1.0), "direction": (0.0, 1.0)},
+        ),
+        Family(
+            "sit",
+            _sit,
+            {
+                "hip": (1.2, 1.7),
+                "knee": (1.2, 1.7),
+                "lean": (-0.1, 0.25),
+                "arms": (-1.25, -0.7),
+                "elbow": (0.1, 1.0),
+            },
+        ),
+        Family(
+            "torso",
+            _torso,
+            {
+                "bow": (0.0, 0.8),
+                "side": (0.0, 0.35),
+                "twist": (0.0, 0.45),
+                "offset": (0.0, 6.28),
+                "arms": (-1.25, 0.0),
+                "elbow": (0.0, 1.2),
+            },
+        ),
+        Family(
+            "arm_raise",
+            _arm_raise,
+            {"high": (-0.6, 1.9), "forward": (-0.3, 1.3), "elbow": (0.0, 1.2), "lag": (0.0, 3.14)},
+        ),
+        Family(
+            "wave",
+            _wave,
+            {"high": (0.9, 1.95), "elbow": (0.5, 1.5), "low": (-1.3, -0.9), "head": (-0.4, 0.4)},
+            {"right": (0.0, 1.0)},
+        ),
+        Family("turn", _turn, {"angle": (-3.1, 3.1), "arms": (-1.2, 0.0), "elbow": (0.0, 0.6)}),
+        Family("hold", _hold, {"sway": (0.02, 0.1)}, {"preset": tuple(float(i) for i in range(5))}),
     )
 }
-TEST_MOTIONS: tuple[str, ...] = ("run", "kick")  # held out whole, as the paper holds out 2 sequences
-TRAIN_MOTIONS: tuple[str, ...] = tuple(n for n in MOTIONS if n not in TEST_MOTIONS)
+# Leg families × arm families combined (train and test use different pairings).
+_TRAIN_COMBOS = (
+    ("walk", "wave"),
+    ("squat", "arm_raise"),
+    ("lunge", "torso"),
+    ("leg_raise", "arm_raise"),
+    ("sit", "wave"),
+    ("run", "torso"),
+    ("turn", "arm_raise"),
+    ("walk", "arm_raise"),
+)
+_TEST_COMBOS = (("squat", "wave"), ("walk", "torso"), ("leg_raise", "wave"))
+for _a, _b in _TRAIN_COMBOS + _TEST_COMBOS:
+    FAMILIES[f"{_a}+{_b}"] = Family(
+        f"{_a}+{_b}",
+        _combo(_a, _b),
+        _prefixed(FAMILIES[_a].ranges, "a_") | _prefixed(FAMILIES[_b].ranges, "b_"),
+        _prefixed(FAMILIES[_a].choices, "a_") | _prefixed(FAMILIES[_b].choices, "b_"),
+        hop=FAMILIES[_a].hop and (lambda phi, p, h=FAMILIES[_a].hop: h(phi, _unprefixed(p, "a_"))),
+        stride=FAMILIES[_a].stride and (lambda p, s=FAMILIES[_a].stride: s(_unprefixed(p, "a_"))),
+    )
 
 
-def motion_poses(name: str, n_frames: int) -> np.ndarray:
-    """Poses (n_frames, 72) of one cycle of motion `name`, phase k·2π/n_frames."""
+@dataclass(frozen=True)
+class MotionSpec:
+    """One sequence: a family with fixed parameters, sampled at `frames` phases over `cycles`
+    cycles from `phase`, the body turned by `yaw` about the vertical."""
+
+    name: str
+    family: str
+    params: Params
+    frames: int
+    cycles: float = 1.0
+    phase: float = 0.0
+    yaw: float = 0.0
+
+
+def _draw(family: Family, rng: np.random.Generator) -> Params:
+    params = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in family.ranges.items()}
+    return params | {k: float(rng.choice(options)) for k, options in family.choices.items()}
+
+
+def _drawn(
+    name: str, family: str, rng: np.random.Generator, frames: int, speeds: tuple[float, ...], turn: float
+) -> MotionSpec:
+    """A sequence of `family` with drawn parameters, speed (cycles), phase and body turn (±`turn`)."""
+    params = _draw(FAMILIES[family], rng)
+    cycles = float(rng.choice(speeds))
+    return MotionSpec(
+        name,
+        family,
+        params,
+        frames,
+        cycles,
+        float(rng.uniform(0, 2 * np.pi)),
+        float(rng.uniform(-turn, turn)),
+    )
+
+
+def _library() -> tuple[dict[str, MotionSpec], tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
+    specs: list[MotionSpec] = []
+    rng = np.random.default_rng(20261215)
+    train_counts = {
+        "walk": 5,
+        "run": 4,
+        "leg_raise": 8,
+        "squat": 3,
+        "lunge": 4,
+        "sit": 3,
+        "torso": 5,
+        "arm_raise": 6,
+        "wave": 3,
+        "turn": 3,
+    }
+    for name, count in train_counts.items():
+        specs += [_drawn(f"{name}_{k:02d}", name, rng, 20, (1.0, 1.5, 2.0), 0.5) for k in range(count)]
+    specs += [_drawn(f"{a}+{b}_00", f"{a}+{b}", rng, 20, (1.0,), 0.5) for a, b in _TRAIN_COMBOS]
+    for k, preset in enumerate(PRESET_NAMES):
+        params = {"sway": 0.03 + 0.015 * k, "preset": float(k)}
+        specs.append(MotionSpec(f"hold_{preset.lower()}", "hold", params, frames=12))
+    train = tuple(s.name for s in specs)
+    # Held-out sequences: new draws (amplitudes), speeds, phases, turns and pairings.
+    rng = np.random.default_rng(777)
+    test_families = (
+        "walk",
+        "run",
+        "leg_raise",
+        "squat",
+        "lunge",
+        "sit",
+        "torso",
+        "arm_raise",
+        "wave",
+        "turn",
+    )
+    for name in test_families + tuple(f"{a}+{b}" for a, b in _TEST_COMBOS):
+        specs.append(_drawn(f"test_{name}", name, rng, 8, (0.75, 1.25), 0.8))
+    test = tuple(s.name for s in specs if s.name not in train)
+    # Out of distribution: the former library's run and kick, beyond every training range.
+    run = {"hip": 0.6, "knee": 1.4, "swing": 0.6, "elbow": 1.4, "lean": 0.12, "arms": -1.25, "hop": 0.06}
+    kick = {"height": 1.3, "chamber": 1.2, "arms": -0.75, "right": 1.0, "direction": 0.0}
+    specs += [MotionSpec("run", "run", run, frames=12), MotionSpec("kick", "leg_raise", kick, frames=12)]
+    ood = ("run", "kick")
+    return {s.name: s for s in specs}, train, test, ood
+
+
+MOTIONS, TRAIN_MOTIONS, TEST_MOTIONS, OOD_MOTIONS = _library()
+
+
+def motion_poses(name: str, n_frames: int | None = None) -> np.ndarray:
+    """Poses (n_frames, 72) of sequence `name` (its own frame count by default), clipped to the
+    joint limits."""
     if name not in MOTIONS:
         raise KeyError(f"unknown motion {name!r}; known: {', '.join(MOTIONS)}")
-    phi = np.arange(n_frames) * (2 * np.pi / n_frames)
-    poses = np.zeros((n_frames, 24, 3))
-    for joint, rotvec in MOTIONS[name].rotations(phi).items():
-        poses[:, _J[joint]] = np.broadcast_to(rotvec, (n_frames, 3))
-    return poses.reshape(n_frames, 72)
+    spec = MOTIONS[name]
+    phi = _phases(spec, n_frames)
+    poses = np.zeros((len(phi), 24, 3))
+    for joint, rotvec in FAMILIES[spec.family].rotations(phi, spec.params).items():
+        poses[:, _J[joint]] += np.broadcast_to(rotvec, (len(phi), 3))
+    poses[:, 0, 1] += spec.yaw
+    poses = np.clip(poses, JOINT_LIMITS[..., 0], JOINT_LIMITS[..., 1])
+    return poses.reshape(len(phi), 72)
+
+
+def _phases(spec: MotionSpec, n_frames: int | None) -> np.ndarray:
+    n = spec.frames if n_frames is None else n_frames
+    return spec.phase + np.arange(n) * (2 * np.pi * spec.cycles / n)
 
 
 def motion_frames(
-    name: str, n_frames: int, skeleton: SkeletonData, betas: np.ndarray | None = None
+    name: str, skeleton: SkeletonData, betas: np.ndarray | None = None, n_frames: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Poses (N, 72) and translations (N, 3): the motion placed on the floor and moving forward."""
+    """Poses (N, 72) and translations (N, 3): the sequence placed on the floor, moving forward."""
     poses = motion_poses(name, n_frames)
-    motion = MOTIONS[name]
-    b = torch.zeros(n_frames, NUM_BETAS, dtype=torch.float64)
+    spec = MOTIONS[name]
+    family = FAMILIES[spec.family]
+    n = len(poses)
+    b = torch.zeros(n, NUM_BETAS, dtype=torch.float64)
     if betas is not None:
         b[:] = torch.as_tensor(betas, dtype=torch.float64)
     fk = Skeleton(skeleton, torch.float64)
-    zero = torch.zeros(n_frames, 3, dtype=torch.float64)
+    zero = torch.zeros(n, 3, dtype=torch.float64)
     joints, _ = fk(torch.as_tensor(poses), b, zero)
     rest, _ = fk(torch.zeros(1, 72, dtype=torch.float64), b[:1], zero[:1])
     floor = rest[0, _FOOT_JOINTS, 1].min().item()
     lowest = joints[:, _FOOT_JOINTS, 1].min(1).values.numpy()
-    phi = np.arange(n_frames) * (2 * np.pi / n_frames)
-    trans = np.zeros((n_frames, 3))
-    trans[:, 1] = floor - lowest + (motion.hop(phi) if motion.hop else 0.0)
-    trans[:, 2] = motion.stride * phi / (2 * np.pi)
+    phi = _phases(spec, n_frames)
+    trans = np.zeros((n, 3))
+    trans[:, 1] = floor - lowest + (family.hop(phi, spec.params) if family.hop else 0.0)
+    travel = (family.stride(spec.params) if family.stride else 0.0) * (phi - spec.phase) / (2 * np.pi)
+    trans[:, 0] = travel * np.sin(spec.yaw)
+    trans[:, 2] = travel * np.cos(spec.yaw)
     return poses, trans

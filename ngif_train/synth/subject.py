@@ -1,7 +1,7 @@
 """`ngif-data synth`: a synthetic clothed subject with a watertight ground-truth scan per frame.
 
 Deterministic in (poses, betas, translations, garment, seed). Frames come from the motion
-library (TRAIN_MOTIONS + TEST_MOTIONS, whole motions held out) or from a pose file.
+library (TRAIN_MOTIONS, TEST_MOTIONS and OOD_MOTIONS: whole sequences held out) or from a pose file.
 """
 
 import time
@@ -19,7 +19,7 @@ from ngif_train.data.layout import Split, SubjectDir, SubjectParams
 from ngif_train.data.pose_file import read_pose_file
 from ngif_train.parallel import complete_frames
 from ngif_train.synth.garment import DressStyle, dress_mesh
-from ngif_train.synth.motions import MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS, motion_frames
+from ngif_train.synth.motions import MOTIONS, OOD_MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS, motion_frames
 from ngif_train.synth.scan import body_parts, union_scan
 
 GARMENTS = ("dress", "none")
@@ -48,14 +48,15 @@ def scan_frame(
 
 
 def frame_params(
-    motions: tuple[str, ...], frames_per_motion: int, body: BodyModel
+    motions: tuple[str, ...], frames_per_motion: int | None, body: BodyModel
 ) -> tuple[SubjectParams, Split]:
-    """Parameters of every frame of the named library motions, and the library's split."""
+    """Parameters of every frame of the named library motions (each with its own frame count
+    unless `frames_per_motion` is given), and the library's split."""
     ids, labels, poses, trans = [], [], [], []
     for name in motions:
-        p, t = motion_frames(name, frames_per_motion, body.skeleton, body.betas)
-        ids += [f"{name}_{k:03d}" for k in range(frames_per_motion)]
-        labels += [name] * frames_per_motion
+        p, t = motion_frames(name, body.skeleton, body.betas, frames_per_motion)
+        ids += [f"{name}_{k:03d}" for k in range(len(p))]
+        labels += [name] * len(p)
         poses.append(p)
         trans.append(t)
     params = SubjectParams(
@@ -66,8 +67,9 @@ def frame_params(
         np.concatenate(trans),
     )
     split = Split(
-        train=tuple(m for m in motions if m not in TEST_MOTIONS),
+        train=tuple(m for m in motions if m in TRAIN_MOTIONS),
         test=tuple(m for m in motions if m in TEST_MOTIONS),
+        ood=tuple(m for m in motions if m in OOD_MOTIONS),
     )
     return params, split
 
@@ -124,7 +126,7 @@ def synthesize_subject(
     root: str | Path,
     *,
     motions: tuple[str, ...] | None = None,
-    frames_per_motion: int = 24,
+    frames_per_motion: int | None = None,
     garment: str = "dress",
     betas: np.ndarray | None = None,
     poses_file: str | Path | None = None,
@@ -145,7 +147,7 @@ def synthesize_subject(
         params = SubjectParams(ids, (pf.name,) * n, pf.poses, np.tile(body.betas, (n, 1)), pf.trans)
         split = Split(train=(), test=(pf.name,))
     else:
-        names = motions or TRAIN_MOTIONS + TEST_MOTIONS
+        names = motions or TRAIN_MOTIONS + TEST_MOTIONS + OOD_MOTIONS
         unknown = [m for m in names if m not in MOTIONS]
         if unknown:
             raise ValueError(f"unknown motion(s) {', '.join(unknown)}; known: {', '.join(MOTIONS)}")
