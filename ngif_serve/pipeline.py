@@ -1,21 +1,66 @@
-"""One animation: pose → joints → tight grid → narrow-band SDF → marching cubes → normals → GLB."""
+"""One animation: pose → joints → tight grid → narrow-band SDF → marching cubes → normals → GLB.
+
+``extract`` (grid → mesh → unit normals) is the one mesher: the server's ``animate`` and
+``ngif-eval`` (``ngif_train.model.reconstruct``, with torch callables) both call it.
+"""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from ngif_serve.extraction import sample_sdf
+from ngif_serve.extraction import SdfFn, sample_sdf
 from ngif_serve.glb import encode_glb
-from ngif_serve.grid import plan_grid
+from ngif_serve.grid import GridPlan, plan_grid
 from ngif_serve.meshing import Mesh, extract_mesh, face_normals, unit_normals
 from ngif_serve.runtime import Body, ModelRuntime
 from ngif_serve.timing import Deadline, StageTimer
 
 NormalsMode = Literal["network", "mesh"]
+NormalsFn = Callable[[np.ndarray], np.ndarray]  # float32 [V,3] vertices → [V,3] normals (any length)
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A mesh with unit vertex normals, and the SDF queries its grid took."""
+
+    mesh: Mesh
+    normals: np.ndarray  # float32 [V,3]
+    grid_queries: int
+
+
+def _no_check() -> None:
+    """The default ``check`` of ``extract``: no deadline."""
+
+
+def extract(
+    plan: GridPlan,
+    sdf: SdfFn,
+    normals: NormalsFn | None,
+    lipschitz: float,
+    fine_lipschitz: float,
+    timer: StageTimer | None = None,
+    check: Callable[[], None] = _no_check,
+) -> Surface:
+    """Narrow-band sampling of ``sdf`` on ``plan``, marching cubes, then unit normals: ``normals`` at
+    the vertices (``None``: the faces'), unusable rows replaced by the faces'. ``timer`` gets stages
+    grid, mc and normals; ``check`` runs between them. Raises ``EmptySurfaceError``."""
+    timer = StageTimer() if timer is None else timer
+    with timer.stage("grid"):
+        field = sample_sdf(plan, sdf, lipschitz, fine_lipschitz)
+    check()
+    with timer.stage("mc"):
+        mesh = extract_mesh(plan, field.values, field.cell_mask)
+    check()
+    with timer.stage("normals"):
+        fallback = face_normals(mesh)
+        raw = fallback if normals is None else normals(mesh.vertices)
+        unit = unit_normals(raw, fallback)
+    return Surface(mesh, unit, field.queries)
 
 
 @dataclass(frozen=True)
@@ -51,23 +96,19 @@ def animate(
         finally:
             timer.add("grid_net", time.perf_counter() - start)
 
-    with timer.stage("grid"):
-        field = sample_sdf(plan, sdf, lipschitz, fine_lipschitz)
-    deadline.check()
-    with timer.stage("mc"):
-        mesh = extract_mesh(plan, field.values, field.cell_mask)
-    deadline.check()
-    with timer.stage("normals"):
-        fallback = face_normals(mesh)
-        raw = runtime.normals(body, mesh.vertices, deadline.check) if normals == "network" else fallback
-        unit = unit_normals(raw, fallback)
+    def network(vertices: np.ndarray) -> np.ndarray:
+        return runtime.normals(body, vertices, deadline.check)
+
+    surface = extract(
+        plan, sdf, network if normals == "network" else None, lipschitz, fine_lipschitz, timer, deadline.check
+    )
     with timer.stage("glb"):
         extras = {"ngif.version": runtime.info.version, "resolution": resolution, "normals": normals}
-        glb = encode_glb(mesh.vertices, unit, mesh.faces, extras)
+        glb = encode_glb(surface.mesh.vertices, surface.normals, surface.mesh.faces, extras)
     return Animation(
         glb=glb,
-        mesh=mesh,
-        grid_queries=field.queries,
-        normal_queries=len(mesh.vertices) if normals == "network" else 0,
+        mesh=surface.mesh,
+        grid_queries=surface.grid_queries,
+        normal_queries=len(surface.mesh.vertices) if normals == "network" else 0,
         dense_queries=plan.node_count,
     )

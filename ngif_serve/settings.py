@@ -10,6 +10,10 @@ from typing import Any
 from ngif_serve.cores import available_cores
 from ngif_serve.extraction import STEEP_SLOPE
 
+# The narrow band's gradient bounds (ngif_serve.extraction), also what ngif-eval meshes with.
+BAND_LIPSCHITZ = 2.0
+FINE_BAND_LIPSCHITZ = 1.0
+
 
 def default_model_path() -> Path:
     """The model shipped inside the package (``ngif_serve/models/default.onnx``)."""
@@ -48,14 +52,14 @@ class Settings:
     # and the small coarse levels still split over all workers
     chunk_points: int = field(default=1024, metadata=_flag("points per network call", 1))
     band_lipschitz: float = field(
-        default=2.0,
+        default=BAND_LIPSCHITZ,
         metadata=_flag(
             "bound on |grad sdf| assumed by the narrow band above the finest level (larger: safer, slower)",
             0,
         ),
     )
     fine_band_lipschitz: float = field(
-        default=1.0,
+        default=FINE_BAND_LIPSCHITZ,
         metadata=_flag(
             f"the same bound at the finest level, where the field is no steeper than {STEEP_SLOPE} "
             "across the parent cell (elsewhere --band-lipschitz holds); 2: about 1.5x more queries at 256³",

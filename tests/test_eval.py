@@ -1,4 +1,4 @@
-"""Ablation configs, `ngif-eval` on tiny trained models, and narrow-band meshing of a real model."""
+"""Ablation configs and `ngif-eval` on tiny trained models (its mesher: tests/test_eval_serve_mesh.py)."""
 
 import csv
 from pathlib import Path
@@ -8,9 +8,6 @@ import pytest
 
 from ngif_train.evaluation.ablations import ABLATIONS, ablation_config, variant
 from ngif_train.evaluation.cli import main
-from ngif_train.model.checkpoint import load_checkpoint
-from ngif_train.model.meshing import dense_values, grid_for_box, marching_cubes, narrow_band_values
-from ngif_train.model.reconstruct import sdf_function
 from ngif_train.training.config import RunConfig, smoke_config
 from ngif_train.training.trainer import open_run
 
@@ -62,15 +59,16 @@ def test_eval_cli_writes_tables_meshes_and_renders(
     assert main(args) == 0
     report = (out / "results.md").read_text()
     assert "## (c) full model" in report and "## a" in report and "## Comparison" in report
-    assert "| kick | 2 |" in report
+    assert "| test_walk | 2 |" in report
     with open(out / "full" / "metrics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    assert [r["frame"] for r in rows] == ["kick_000", "kick_001"]
+    assert [r["frame"] for r in rows] == ["test_walk_000", "test_walk_001"]
     assert all(0.0 <= float(r["iou"]) <= 1.0 for r in rows)
-    assert (out / "full" / "meshes" / "kick_000.ply").is_file()
-    assert (out / "a" / "meshes" / "kick_001.ply").is_file()
+    assert all(0.0 <= float(r["ghost_pct"]) <= 100.0 and float(r["ghost_components"]) >= 0 for r in rows)
+    assert (out / "full" / "meshes" / "test_walk_000.ply").is_file()
+    assert (out / "a" / "meshes" / "test_walk_001.ply").is_file()
     assert len(list((out / "renders").glob("*.png"))) == 1
-    assert "P2S (mm)" in capsys.readouterr().out
+    assert "P2S (mm)" in capsys.readouterr().out and "| Ghost (%) | Ghost parts |" in report
 
 
 def test_eval_cli_bad_inputs(tiny_subject: Path, tmp_path: Path, capsys) -> None:
@@ -97,18 +95,3 @@ def test_poses_file_meshing(tiny_subject: Path, trained, tmp_path: Path) -> None
     ]
     assert main([*args, "--resolution", "32", "--no-progress"]) == 0
     assert sorted(p.name for p in (out / "full" / "poses").iterdir()) == ["moves_0000.ply", "moves_0001.ply"]
-
-
-def test_narrow_band_matches_dense_on_a_trained_model(tiny_subject: Path, trained) -> None:
-    checkpoint = load_checkpoint(trained["full"])
-    pose = np.zeros(72)
-    pose[[5, 8]] = 0.4, -0.4
-    sdf = sdf_function(checkpoint.model, pose, np.zeros(10), np.zeros(3))
-    low, high = checkpoint.info.posed_box(np.asarray(checkpoint.model.skeleton.rest_joints))
-    grid = grid_for_box(low, high, 64)
-    dense = marching_cubes(dense_values(sdf, grid), grid)
-    values, evaluated = narrow_band_values(sdf, grid, band=1.5)
-    band = marching_cubes(values, grid)
-    assert len(dense.faces) > 0 and evaluated < 0.8 * np.prod(grid.shape)
-    assert np.array_equal(dense.faces, band.faces)
-    assert np.allclose(dense.vertices, band.vertices, atol=1e-6)

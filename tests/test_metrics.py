@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from ngif_train.evaluation.metrics import MeshMetrics, evaluate_meshes, inside, point_to_mesh_distance
+from ngif_train.evaluation.metrics import (
+    MeshMetrics,
+    component_labels,
+    evaluate_meshes,
+    inside,
+    point_to_mesh_distance,
+)
 from ngif_train.evaluation.table import metrics_table
 
 R = 0.5
@@ -22,6 +28,7 @@ def test_identical_meshes_score_perfectly() -> None:
     m = evaluate_meshes(s, s, **FAST)
     assert m.p2s_mm < 1e-6 and m.s2p_mm < 1e-6 and m.chamfer_mm < 1e-6
     assert m.iou == 1.0 and m.fscore == 100.0
+    assert m.ghost_pct == 0.0 and m.ghost_components == 0
 
 
 @pytest.mark.parametrize(("gap_mm", "fscore"), [(5.0, 100.0), (20.0, 0.0)])
@@ -68,6 +75,7 @@ def test_empty_prediction_and_determinism() -> None:
     empty = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
     m = evaluate_meshes(empty, _sphere(), **FAST)
     assert math.isinf(m.p2s_mm) and math.isinf(m.chamfer_mm) and m.iou == 0.0 and m.fscore == 0.0
+    assert m.ghost_pct == 0.0 and m.ghost_components == 0
     with pytest.raises(ValueError, match="ground-truth"):
         evaluate_meshes(_sphere(), empty)
     a, b = _sphere(offset=0.1), _sphere()
@@ -77,12 +85,41 @@ def test_empty_prediction_and_determinism() -> None:
 
 def test_table_means_per_group_and_overall() -> None:
     def metrics(x: float) -> MeshMetrics:
-        return MeshMetrics(p2s_mm=x, s2p_mm=x, chamfer_mm=x, iou=x / 10, fscore=10 * x)
+        return MeshMetrics(
+            p2s_mm=x, s2p_mm=x, chamfer_mm=x, iou=x / 10, fscore=10 * x, ghost_pct=x / 2, ghost_components=x
+        )
 
     table = metrics_table([("walk", metrics(1.0)), ("walk", metrics(3.0)), ("jump", metrics(8.0))])
     lines = table.splitlines()
     assert lines[0].startswith("| motion | frames | P2S (mm) |")
-    assert lines[2] == "| walk | 2 | 2.00 | 2.00 | 2.00 | 0.200 | 20.00 |"
-    assert lines[3] == "| jump | 1 | 8.00 | 8.00 | 8.00 | 0.800 | 80.00 |"
-    assert lines[4] == "| **all** | 3 | 4.00 | 4.00 | 4.00 | 0.400 | 40.00 |"
+    assert lines[0].endswith("| Ghost (%) | Ghost parts |")
+    assert lines[2] == "| walk | 2 | 2.00 | 2.00 | 2.00 | 0.200 | 20.00 | 1.00 | 2.00 |"
+    assert lines[3] == "| jump | 1 | 8.00 | 8.00 | 8.00 | 0.800 | 80.00 | 4.00 | 8.00 |"
+    assert lines[4] == "| **all** | 3 | 4.00 | 4.00 | 4.00 | 0.400 | 40.00 | 2.00 | 4.00 |"
     assert metrics(2.0).as_dict()["iou"] == 0.2
+
+
+def test_detached_blob_is_ghost_area_and_one_ghost_component() -> None:
+    """A small sphere 10 cm off the ground-truth sphere: all its area is ghost, and it is the only
+    component that does not touch; the true sphere alone has neither."""
+    gt = _sphere()
+    blob = _sphere(radius=0.1, offset=R + 0.1 + 0.1)
+    pred = trimesh.util.concatenate([_sphere(), blob])
+    m = evaluate_meshes(pred, gt, **FAST)
+    share = 100 * blob.area / pred.area  # 3.85 %; Monte-Carlo standard error ≈ 0.14 % at 20k samples
+    assert m.ghost_pct == pytest.approx(share, abs=0.5)
+    assert m.ghost_components == 1
+    assert len(np.unique(component_labels(pred))) == 2
+    alone = evaluate_meshes(_sphere(), gt, **FAST)
+    assert alone.ghost_pct == 0.0 and alone.ghost_components == 0
+
+
+def test_components_join_at_coincident_vertices() -> None:
+    """Two triangles that share a corner only by position (unmerged vertices) are one component."""
+    tri = trimesh.Trimesh(
+        [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 0], [-1, 0, 0], [0, -1, 0], [5, 5, 5], [6, 5, 5], [5, 6, 5]],
+        [[0, 1, 2], [3, 4, 5], [6, 7, 8]],
+        process=False,
+    )
+    labels = component_labels(tri)
+    assert labels[0] == labels[1] != labels[2]

@@ -1,7 +1,9 @@
 """Evaluate trained models on held-out frames: mesh each frame, score it against its scan, tabulate.
 
-Meshes come from `reconstruct` (narrow-band grid at `resolution` cells along the longest side of
-the posed box, marching cubes at level 0); metrics from `ngif_train.evaluation.metrics`.
+Meshes come from `reconstruct`, which runs the server's own mesher (`ngif_serve.pipeline.extract`:
+the posed joints' grid at `resolution` cells along its longest side, the narrow band with the
+server's default bounds, marching cubes at level 0) on the torch model; a frame without surface
+scores as an empty mesh. Metrics from `ngif_train.evaluation.metrics`.
 Ablation (a) models (no f_w) take nearest-body weights from the subject's body.
 """
 
@@ -12,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
 from ngif_train.atomic import atomic_write_bytes
 from ngif_train.data.layout import SubjectDir
 from ngif_train.evaluation.metrics import MeshMetrics, evaluate_meshes
@@ -36,7 +39,8 @@ class EvalSettings:
     """How meshes are made and scored."""
 
     resolution: int = 256
-    band: float = 1.5
+    lipschitz: float = BAND_LIPSCHITZ  # the server's narrow-band bounds (ngif_serve.settings)
+    fine_lipschitz: float = FINE_BAND_LIPSCHITZ
     fscore_threshold: float = 0.01
     n_surface: int = 100_000
     n_volume: int = 500_000
@@ -57,7 +61,15 @@ def mesh_frame(
     if model.skinning is None:
         weights = NearestBody(subject.read_body(), pose, transl).weights
     return reconstruct(
-        model, checkpoint.info, pose, betas, transl, settings.resolution, weights=weights, band=settings.band
+        model,
+        checkpoint.info,
+        pose,
+        betas,
+        transl,
+        settings.resolution,
+        weights=weights,
+        lipschitz=settings.lipschitz,
+        fine_lipschitz=settings.fine_lipschitz,
     )
 
 

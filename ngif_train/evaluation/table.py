@@ -10,6 +10,8 @@ _COLUMNS = (  # (header, field, decimals)
     ("Chamfer (mm)", "chamfer_mm", 2),
     ("IoU", "iou", 3),
     ("F-score (%)", "fscore", 2),
+    ("Ghost (%)", "ghost_pct", 2),
+    ("Ghost parts", "ghost_components", 2),
 )
 
 

@@ -1,16 +1,22 @@
-"""A posed mesh from a trained model: the grid box from the posed joints, the narrow-band SDF,
-marching cubes, and vertex normals from f_norm."""
+"""A posed mesh from a trained model, made by the server's own mesher (`ngif_serve.pipeline.extract`):
+the grid box from the posed joints, the narrow-band SDF, marching cubes, f_norm's vertex normals.
+Only the SDF and normals callables are torch."""
 
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 import torch
 import trimesh
 
+from ngif_serve.extraction import SdfFn
+from ngif_serve.grid import plan_grid
+from ngif_serve.meshing import EmptySurfaceError
+from ngif_serve.pipeline import extract
+from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
 from ngif_train.model.checkpoint import ModelInfo
-from ngif_train.model.meshing import SdfFn, coarse_stride, grid_for_box, marching_cubes, narrow_band_values
 from ngif_train.model.neural_gif import NeuralGIF
 
 WeightsFn = Callable[[np.ndarray], np.ndarray]  # points (K, 3) → blend weights (K, 24), replacing f_w
@@ -19,7 +25,7 @@ CHUNK = 65_536  # points per network call
 
 @dataclass(frozen=True)
 class Reconstruction:
-    """A mesh and what it cost."""
+    """A mesh (empty where the server finds no surface) and what it cost."""
 
     mesh: trimesh.Trimesh
     evaluated: int  # SDF queries
@@ -37,7 +43,8 @@ def sdf_function(
     transl: np.ndarray,
     weights: WeightsFn | None = None,
 ) -> SdfFn:
-    """The model's SDF of one posed frame as a NumPy function, evaluated in chunks without grad."""
+    """The model's SDF of one posed frame as a NumPy function (float32 [M,3] → float32 [M]),
+    evaluated in chunks without grad."""
     pose_t, betas_t, transl_t = _tensors(pose, betas, transl)
 
     @torch.inference_mode()
@@ -59,19 +66,18 @@ def sdf_function(
 def vertex_normals(
     model: NeuralGIF, vertices: np.ndarray, pose: np.ndarray, betas: np.ndarray, transl: np.ndarray
 ) -> np.ndarray:
-    """f_norm's posed-space unit normals (V, 3) at mesh vertices."""
+    """f_norm's posed-space unit normals (V, 3) at mesh vertices (V ≥ 1)."""
     pose_t, betas_t, transl_t = _tensors(pose, betas, transl)
     pts = torch.as_tensor(np.asarray(vertices, dtype=np.float32))
-    return (
-        np.concatenate(
-            [
-                model.sdf_and_normals(pts[s : s + CHUNK], pose_t, betas_t, transl_t)[1].numpy()
-                for s in range(0, len(pts), CHUNK)
-            ]
-        )
-        if len(pts)
-        else np.zeros((0, 3))
-    )
+    chunks = (pts[s : s + CHUNK] for s in range(0, len(pts), CHUNK))
+    return np.concatenate([model.sdf_and_normals(c, pose_t, betas_t, transl_t)[1].numpy() for c in chunks])
+
+
+@torch.inference_mode()
+def posed_joints(model: NeuralGIF, pose: np.ndarray, betas: np.ndarray, transl: np.ndarray) -> np.ndarray:
+    """The posed joints (24, 3) float32, world metres."""
+    pose_t, betas_t, transl_t = _tensors(pose, betas, transl)
+    return model.skeleton(pose_t[None], betas_t[None], transl_t[None])[0][0].numpy()
 
 
 def reconstruct(
@@ -83,20 +89,28 @@ def reconstruct(
     resolution: int = 256,
     *,
     weights: WeightsFn | None = None,
-    band: float = 1.5,
+    lipschitz: float = BAND_LIPSCHITZ,
+    fine_lipschitz: float = FINE_BAND_LIPSCHITZ,
 ) -> Reconstruction:
-    """The mesh of one pose at `resolution` cells along the longest side of its box."""
+    """The mesh of one pose at `resolution` cells along the longest side of its box, as the server
+    makes it (network normals when the model has f_norm and its own f_w, else the faces'); an
+    empty mesh where the server answers `EmptySurfaceError`."""
     start = time.perf_counter()
-    pose_t, betas_t, transl_t = _tensors(pose, betas, transl)
-    with torch.inference_mode():
-        joints, _ = model.skeleton(pose_t[None], betas_t[None], transl_t[None])
-    low, high = info.posed_box(joints[0].numpy())
-    stride = coarse_stride(resolution)
-    grid = grid_for_box(low, high, resolution, stride)
-    values, evaluated = narrow_band_values(
-        sdf_function(model, pose, betas, transl, weights), grid, stride, band
-    )
-    mesh = marching_cubes(values, grid)
-    if model.normal_net is not None and weights is None and len(mesh.vertices):
-        mesh.vertex_normals = vertex_normals(model, mesh.vertices, pose, betas, transl)
+    plan = plan_grid(posed_joints(model, pose, betas, transl), info.bounds_margin, resolution)
+    model_sdf = sdf_function(model, pose, betas, transl, weights)
+    evaluated = 0
+
+    def sdf(points: np.ndarray) -> np.ndarray:
+        nonlocal evaluated
+        evaluated += len(points)
+        return model_sdf(points)
+
+    network = model.normal_net is not None and weights is None
+    normals = partial(vertex_normals, model, pose=pose, betas=betas, transl=transl) if network else None
+    try:
+        surface = extract(plan, sdf, normals, lipschitz, fine_lipschitz)
+        mesh = trimesh.Trimesh(surface.mesh.vertices, surface.mesh.faces, process=False)
+        mesh.vertex_normals = surface.normals
+    except EmptySurfaceError:
+        mesh = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), process=False)
     return Reconstruction(mesh=mesh, evaluated=evaluated, seconds=time.perf_counter() - start)
