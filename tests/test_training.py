@@ -50,7 +50,7 @@ def test_tiny_run_learns_and_writes_everything(tiny_subject: Path, tmp_path: Pat
     assert 0.05 < info.bounds_margin < 1.0
     assert all(lo < hi for lo, hi in zip(*info.canonical_bounds, strict=True))
     assert info.provenance["steps"] == config.train.total_steps
-    assert info.provenance["train_motions"] == ["walk"]
+    assert info.provenance["train_motions"] == ["walk_00"]
 
 
 def test_same_seed_gives_the_same_model(tiny_subject: Path, tmp_path: Path) -> None:

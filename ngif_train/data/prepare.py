@@ -27,9 +27,9 @@ from ngif_train.parallel import complete_frames
 class SampleCounts:
     """How many samples of each kind a frame gets."""
 
-    surface: int = 20_000
-    near: int = 40_000  # displaced points, half per σ
-    body: int = 10_000
+    surface: int = 8_000
+    near: int = 16_000  # displaced points, half per σ
+    body: int = 4_000
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ LABELS = {
     "no_displacement": "(b) no f_def / f_norm",
 }
 _NEEDS = {
-    "skinning": ("skinning", "skinning_free", "canonical"),
+    "skinning": ("skinning", "skinning_free", "canonical", "residual"),
     "displacement": ("displacement",),
     "normals": ("normals",),
 }

@@ -36,6 +36,24 @@ class NetConfig:
 
 
 @dataclass(frozen=True)
+class PriorConfig:
+    """The skinning prior f_w is a residual on (`ngif_train.model.skinning_prior`): `vertices` posed
+    body vertices, kernel width `floor` + `spread` · (distance to the nearest), and the bound of
+    f_w's residual logits (`residual_bound` · tanh(g / `residual_bound`))."""
+
+    vertices: int = 512
+    floor: float = 0.02
+    spread: float = 0.5
+    residual_bound: float = 4.0
+
+    def __post_init__(self) -> None:
+        if self.vertices < 1 or self.floor <= 0 or self.spread < 0 or self.residual_bound <= 0:
+            raise ConfigError(
+                f"skinning prior: need vertices ≥ 1, floor > 0, spread ≥ 0, residual_bound > 0 ({self})"
+            )
+
+
+@dataclass(frozen=True)
 class ModelConfig:
     """Sizes of the four Neural-GIF networks (None switches a network off).
 
@@ -44,7 +62,9 @@ class ModelConfig:
     f_def-β(p̄, β), off by default (a single subject has one β); skinning_parts: f_w is 24 part
     fields, each an MLP of `skinning`'s size on the point in its joint's frame
     (`ngif_train.model.part_skinning`); off (the default), it is the paper's one MLP of the posed
-    point and its distances to the posed joints.
+    point and its distances to the posed joints. skinning_prior: f_w's output is a bounded
+    residual on smooth body weights, w = softmax(log(w_prior + ε) + Δ) (None: the paper's plain
+    softmax of f_w).
     """
 
     skinning: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=4, octaves=4))
@@ -53,6 +73,7 @@ class ModelConfig:
     normals: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=3, octaves=6))
     shape_displacement: NetConfig | None = None
     skinning_parts: bool = False  # f_w is 24 per-joint MLPs of the point in their joint's frame
+    skinning_prior: PriorConfig | None = field(default_factory=PriorConfig)
     base_frequency: float = math.pi  # rad/m of the lowest octave
     leaky_slope: float = 0.1
 

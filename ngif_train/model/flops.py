@@ -46,8 +46,14 @@ def _net(net: NetConfig | None, cond_dim: int, out_dim: int) -> int:
 
 def _skinning(config: ModelConfig) -> int:
     if config.skinning is not None and config.skinning_parts:
-        return part_skinning_flops(config.skinning)
-    return _net(config.skinning, NUM_JOINTS, NUM_JOINTS)
+        net = part_skinning_flops(config.skinning)
+    else:
+        net = _net(config.skinning, NUM_JOINTS, NUM_JOINTS)
+    if config.skinning is None or config.skinning_prior is None:
+        return net
+    # The prior: distances to its K posed vertices (one 3 × K product) and the kernel average of
+    # their weights (one K × 24 product).
+    return net + 2 * config.skinning_prior.vertices * (3 + NUM_JOINTS)
 
 
 def count_flops(config: ModelConfig) -> FlopCount:

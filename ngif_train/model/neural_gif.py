@@ -1,12 +1,13 @@
 """The composed Neural-GIF: posed point → blend weights → canonical point → displacement → SDF, normal.
 
-    w   = f_w(R₀ᵀ(p − J₀), ‖p − Jⱼ‖/Σ‖p − Jⱼ‖)          softmax over the 24 joints
+    w   = softmax(log(w_prior(p) + ε) + Δ),  Δ = b·tanh(f_w(R₀ᵀ(p − J₀), ‖p − Jⱼ‖/Σ‖p − Jⱼ‖) / b)
     p̄   = (Σ wᵢBᵢ)⁻¹ p                                   closed-form affine inverse
     Δp̄  = f_def(p̄ − J̄₀, [w∘θ, ‖p̄ − J̄ⱼ‖])  (+ f_def-β(p̄ − J̄₀, β) when enabled)
     d   = f_CSDF(q − J̄₀, [w∘θ, ‖q − J̄ⱼ‖]),  q = p̄ + Δp̄
     n   = normalise((Σ wᵢBᵢ)₃ₓ₃⁻ᵀ f_norm(q − J̄₀, [w∘θ, ‖q − J̄ⱼ‖]))
 
-Bᵢ include the translation, Jⱼ are the posed joints and J̄ⱼ the canonical (rest) joints of β.
+Bᵢ include the translation, Jⱼ are the posed joints and J̄ⱼ the canonical (rest) joints of β;
+w_prior is the smooth body prior (`skinning_prior`; without it w = softmax(f_w(…)), the paper's).
 Everything is batched tensor code without data-dependent control flow, so it traces to ONNX.
 """
 
@@ -26,9 +27,11 @@ from ngif_train.model.features import (
 )
 from ngif_train.model.fields import Field
 from ngif_train.model.part_skinning import PartSkinning
+from ngif_train.model.skinning_prior import SkinningPrior
 
 POSE_COND_DIM = 3 * (NUM_JOINTS - 1)  # w∘θ without the root
 _NORMAL_EPS = 1e-12
+_PRIOR_EPS = 1e-3  # log(w_prior + ε): a joint the prior rules out can still be reached by the residual
 
 
 @dataclass
@@ -37,6 +40,7 @@ class Query:
 
     sdf: torch.Tensor  # (B, N)
     weights: torch.Tensor  # (B, N, 24)
+    residual: torch.Tensor | None  # (B, N, 24) f_w's bounded residual on the prior, None without one
     canonical: torch.Tensor  # (B, N, 3) p̄
     delta: torch.Tensor | None  # (B, N, 3) Δp̄ (+ shape displacement), None when not run
     normals: torch.Tensor | None  # (B, N, 3) posed-space unit normals
@@ -68,21 +72,38 @@ class NeuralGIF(torch.nn.Module):
         self.shape_net = (
             Field(config.shape_displacement, config, NUM_BETAS, 3) if config.shape_displacement else None
         )
+        self.prior = (
+            SkinningPrior(config.skinning_prior) if config.skinning and config.skinning_prior else None
+        )
         for field in (self.displacement, self.shape_net):
             if field is not None:
                 field.mlp.zero_output()
+        if self.prior is not None and isinstance(self.skinning, Field):
+            self.skinning.mlp.zero_output()  # start from the prior itself
+
+    def skinning_weights(
+        self, points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Blend weights (B, N, 24) of posed points (B, N, 3), and f_w's residual on the prior."""
+        if self.skinning is None:
+            raise ValueError("this model has no skinning network: pass the blend weights explicitly")
+        if isinstance(self.skinning, PartSkinning):
+            logits = self.skinning(joint_frames(points, joints, transforms))
+        else:
+            local = root_frame(points, joints, transforms)
+            logits = self.skinning(local, l1_normalised(joint_distances(points, joints)))
+        if self.prior is None:
+            return torch.softmax(logits, -1), None
+        bound = self.prior.config.residual_bound
+        residual = bound * torch.tanh(logits / bound)
+        prior = self.prior(points, transforms)
+        return torch.softmax(torch.log(prior + _PRIOR_EPS) + residual, -1), residual
 
     def blend_weights(
         self, points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor
     ) -> torch.Tensor:
-        """f_w: softmax weights (B, N, 24) of posed points (B, N, 3)."""
-        if self.skinning is None:
-            raise ValueError("this model has no skinning network: pass the blend weights explicitly")
-        if isinstance(self.skinning, PartSkinning):
-            return torch.softmax(self.skinning(joint_frames(points, joints, transforms)), -1)
-        local = root_frame(points, joints, transforms)
-        logits = self.skinning(local, l1_normalised(joint_distances(points, joints)))
-        return torch.softmax(logits, -1)
+        """f_w's blend weights (B, N, 24) of posed points (B, N, 3)."""
+        return self.skinning_weights(points, joints, transforms)[0]
 
     def query(
         self,
@@ -102,8 +123,9 @@ class NeuralGIF(torch.nn.Module):
         """
         joints, transforms = self.skeleton(pose, betas, transl)
         rest = self.skeleton.joints_rest(betas)
+        residual = None
         if weights is None:
-            weights = self.blend_weights(points, joints, transforms)
+            weights, residual = self.skinning_weights(points, joints, transforms)
         canonical, inv_rot = unpose(points, weights, transforms)
         pose_cond = weighted_pose(weights, pose)
         origin = rest[:, None, 0]
@@ -126,7 +148,9 @@ class NeuralGIF(torch.nn.Module):
             canonical_normal = self.normal_net(q - origin, cond)
             # Normals map with the inverse transpose of the blended 3×3 (a rotation when rigid).
             normal = safe_normalise(apply_3x3(inv_rot.transpose(-1, -2), canonical_normal))
-        return Query(sdf=sdf, weights=weights, canonical=canonical, delta=delta, normals=normal)
+        return Query(
+            sdf=sdf, weights=weights, residual=residual, canonical=canonical, delta=delta, normals=normal
+        )
 
     def sdf(
         self, points: torch.Tensor, pose: torch.Tensor, betas: torch.Tensor, transl: torch.Tensor

@@ -22,7 +22,9 @@ class LossWeights:
     skinning_free: the same on every SDF, surface and box sample against the diffused body weights
     (`ngif_train.model.diffused_weights`: smooth in the space around the body, so the space between
     the legs blends both legs and loose clothing un-poses without tearing); canonical: squared
-    distance between body points un-posed with f_w's and with the true weights; displacement:
+    distance between body points un-posed with f_w's and with the true weights; residual: mean
+    square of f_w's residual logits on the skinning prior over every SDF, surface and box sample
+    (keeps the mapping the prior's wherever the data does not ask otherwise); displacement:
     ‖Δp̄‖²; normals: 1 − nᵀn* on samples with |d*| < `TrainConfig.normal_band`.
     """
 
@@ -30,6 +32,7 @@ class LossWeights:
     skinning: float = 0.0
     skinning_free: float = 0.0
     canonical: float = 0.0
+    residual: float = 0.0
     displacement: float = 0.0
     normals: float = 0.0
 
@@ -54,8 +57,8 @@ class StageConfig:
 
 def default_stages() -> tuple[StageConfig, ...]:
     """The paper's regime: f_w alone, then f_w + f_CSDF, then f_CSDF + f_def, then f_norm."""
-    skinning = LossWeights(skinning=1.0, skinning_free=1.0, canonical=1.0)
-    sdf = LossWeights(sdf=1.0, skinning=0.1, skinning_free=0.3, canonical=1.0)
+    skinning = LossWeights(skinning=1.0, canonical=1.0, residual=0.1)
+    sdf = LossWeights(sdf=1.0, skinning=0.1, canonical=1.0, residual=0.01)
     return (
         StageConfig("skinning", 1000, ("skinning",), 2e-3, 2e-4, skinning),
         StageConfig("sdf", 3000, ("skinning", "sdf"), 1e-3, 1e-4, sdf),
@@ -127,8 +130,10 @@ def check_config(config: RunConfig) -> None:
         if missing:
             raise ConfigError(f"{where}: trains {', '.join(missing)}, which the model config switches off")
         w = stage.losses
-        if (w.skinning or w.skinning_free or w.canonical) and "skinning" not in present:
+        if (w.skinning or w.skinning_free or w.canonical or w.residual) and "skinning" not in present:
             raise ConfigError(f"{where}: skinning losses need the skinning network")
+        if w.residual and config.model.skinning_prior is None:
+            raise ConfigError(f"{where}: the residual loss needs the skinning prior (model.skinning_prior)")
         if w.normals and "normals" not in present:
             raise ConfigError(f"{where}: the normal loss needs the normal network")
         if not w.drives_training():

@@ -14,7 +14,7 @@ def step_losses(
     """Each loss term with a positive weight in `stage`, unweighted, keyed by its name."""
     w = stage.losses
     terms: dict[str, torch.Tensor] = {}
-    if w.sdf or w.normals or w.displacement or w.skinning_free:
+    if w.sdf or w.normals or w.displacement or w.skinning_free or w.residual:
         _point_losses(model, batch, stage, train, terms)
     if w.skinning or w.canonical:
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
@@ -34,8 +34,11 @@ def _point_losses(
     w = stage.losses
     if not (w.sdf or w.normals or w.displacement):  # f_w alone (stage 1)
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
-        weights = model.blend_weights(batch.points, joints, transforms)
-        terms["skinning_free"] = _diffused_error(weights, batch)
+        weights, residual = model.skinning_weights(batch.points, joints, transforms)
+        if w.skinning_free:
+            terms["skinning_free"] = _diffused_error(weights, batch)
+        if w.residual:
+            terms["residual"] = _square_mean(residual)
         return
     q = model.query(
         batch.points,
@@ -50,6 +53,8 @@ def _point_losses(
         terms["sdf"] = (q.sdf - batch.sdf).abs().mean()
     if w.skinning_free:
         terms["skinning_free"] = _diffused_error(q.weights, batch)
+    if w.residual:
+        terms["residual"] = _square_mean(q.residual)
     if w.displacement:
         delta = torch.zeros_like(q.canonical) if q.delta is None else q.delta
         terms["displacement"] = (delta**2).sum(-1).mean()
@@ -58,6 +63,13 @@ def _point_losses(
         band = (batch.sdf.abs() < train.normal_band).to(q.sdf.dtype)
         cosine = (q.normals * batch.normals).sum(-1)
         terms["normals"] = ((1.0 - cosine) * band).sum() / band.sum().clamp_min(1.0)
+
+
+def _square_mean(residual: torch.Tensor | None) -> torch.Tensor:
+    """Mean square of f_w's residual logits on the skinning prior."""
+    if residual is None:
+        raise ValueError("the residual loss needs f_w's residual (blend weights passed in, or no prior)")
+    return (residual**2).mean()
 
 
 def _diffused_error(weights: torch.Tensor, batch: Batch) -> torch.Tensor:
