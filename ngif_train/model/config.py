@@ -41,9 +41,9 @@ class PriorConfig:
     body vertices, kernel width `floor` + `spread` · (distance to the nearest), and the bound of
     f_w's residual logits (`residual_bound` · tanh(g / `residual_bound`))."""
 
-    vertices: int = 512
-    floor: float = 0.02
-    spread: float = 0.5
+    vertices: int = 1024
+    floor: float = 0.003
+    spread: float = 0.3
     residual_bound: float = 4.0
 
     def __post_init__(self) -> None:

@@ -1,0 +1,75 @@
+"""The skinning prior and f_w as a bounded residual on it (the mapping's defining properties)."""
+
+import numpy as np
+import pytest
+import torch
+
+from ngif_train.body.mannequin import load_mannequin
+from ngif_train.body.skeleton import Skeleton
+from ngif_train.model.affine import unpose
+from ngif_train.model.config import ModelConfig, NetConfig, PriorConfig
+from ngif_train.model.neural_gif import NeuralGIF
+from ngif_train.model.skinning_prior import SkinningPrior, farthest_points
+from ngif_train.synth.motions import motion_frames
+
+
+@pytest.fixture(scope="module")
+def body():
+    return load_mannequin()
+
+
+@pytest.fixture(scope="module")
+def kick(body):
+    """A held-out pose with the leg raised: pose, translation, posed joints and transforms."""
+    poses, trans = motion_frames("kick", body.skeleton)
+    pose = torch.tensor(poses[6:7], dtype=torch.float32)
+    transl = torch.tensor(trans[6:7], dtype=torch.float32)
+    joints, transforms = Skeleton(body.skeleton)(pose, torch.zeros(1, 10), transl)
+    return pose, transl, joints, transforms
+
+
+def test_farthest_points_spread_over_the_body(body) -> None:
+    index = farthest_points(body.vertices, 256)
+    assert len(set(index.tolist())) == 256
+    chosen = body.vertices[index]
+    gaps = np.linalg.norm(body.vertices[:, None] - chosen[None], axis=-1).min(1)
+    assert gaps.max() < 0.12  # every vertex has a sample within 12 cm
+
+
+def test_prior_follows_the_body_in_a_new_pose(body, kick) -> None:
+    """On the posed body the prior's weights un-pose body points to their canonical place."""
+    prior = SkinningPrior(PriorConfig())
+    prior.set_body(body.vertices, body.weights)
+    _, _, _, transforms = kick
+    index = np.random.default_rng(0).choice(len(body.vertices), 4000, replace=False)
+    rest = torch.tensor(body.vertices[index], dtype=torch.float32)[None]
+    true = torch.tensor(body.weights[index], dtype=torch.float32)[None]
+    blended = (true @ transforms.reshape(1, 24, 16)).reshape(1, -1, 4, 4)
+    posed = (blended[..., :3, :3] @ rest[..., None])[..., 0] + blended[..., :3, 3]
+    weights = prior(posed, transforms)
+    assert torch.allclose(weights.sum(-1), torch.ones(1, 4000), atol=1e-5)
+    canonical, _ = unpose(posed, weights, transforms)
+    error = (canonical - rest).norm(dim=-1)
+    assert error.mean() < 0.01 and error.median() < 0.003  # metres
+
+
+def test_zero_residual_is_the_prior_and_the_residual_is_bounded(body, kick) -> None:
+    tiny = NetConfig(width=16, depth=2, octaves=1)
+    model = NeuralGIF(ModelConfig(skinning=tiny, displacement=None, sdf=tiny, normals=None), body.skeleton)
+    assert model.prior is not None
+    model.prior.set_body(body.vertices, body.weights)
+    _, _, joints, transforms = kick
+    points = joints[:, None, 0] + torch.randn(1, 500, 3) * 0.4
+    weights, residual = model.skinning_weights(points, joints, transforms)
+    prior = model.prior(points, transforms)
+    assert torch.count_nonzero(residual) == 0  # a new model starts from the prior itself
+    assert torch.allclose(weights, torch.softmax(torch.log(prior + 1e-3), -1), atol=1e-6)
+    with torch.no_grad():  # any f_w output moves each log-weight by at most ±bound
+        for p in model.skinning.parameters():
+            p.normal_(0, 30)
+    weights, residual = model.skinning_weights(points, joints, transforms)
+    bound = model.prior.config.residual_bound
+    assert residual.abs().max() <= bound + 1e-5 and residual.abs().max() > 0.5 * bound
+    ratio = torch.log(weights) - torch.log(prior + 1e-3)
+    spread = ratio.amax(-1) - ratio.amin(-1)
+    assert spread.max() <= 2 * bound + 1e-4
