@@ -9,7 +9,7 @@ from ngif_train.body.skeleton import Skeleton
 from ngif_train.model.affine import unpose
 from ngif_train.model.config import ModelConfig, NetConfig, PriorConfig
 from ngif_train.model.neural_gif import NeuralGIF
-from ngif_train.model.skinning_prior import SkinningPrior, farthest_points
+from ngif_train.model.skinning_prior import SkinningPrior, part_capsules
 from ngif_train.synth.motions import motion_frames
 
 
@@ -28,12 +28,16 @@ def kick(body):
     return pose, transl, joints, transforms
 
 
-def test_farthest_points_spread_over_the_body(body) -> None:
-    index = farthest_points(body.vertices, 256)
-    assert len(set(index.tolist())) == 256
-    chosen = body.vertices[index]
-    gaps = np.linalg.norm(body.vertices[:, None] - chosen[None], axis=-1).min(1)
-    assert gaps.max() < 0.12  # every vertex has a sample within 12 cm
+def test_capsules_wrap_their_parts(body) -> None:
+    ends, radius, present = part_capsules(body.vertices, body.weights)
+    assert present.sum() >= 18  # every limb, the spine, the head (zero-length joints may have none)
+    for j in np.nonzero(present)[0]:
+        part = body.vertices[body.weights.argmax(1) == j]
+        d = ends[j, 1] - ends[j, 0]
+        t = np.clip((part - ends[j, 0]) @ d / (d @ d), 0, 1)
+        gap = np.linalg.norm(part - ends[j, 0] - t[:, None] * d, axis=1) - radius[j]
+        assert 0.005 < radius[j] < 0.2
+        assert np.median(np.abs(gap)) < 0.02, f"joint {j}: capsule misses its part"
 
 
 def test_prior_follows_the_body_in_a_new_pose(body, kick) -> None:
@@ -50,7 +54,7 @@ def test_prior_follows_the_body_in_a_new_pose(body, kick) -> None:
     assert torch.allclose(weights.sum(-1), torch.ones(1, 4000), atol=1e-5)
     canonical, _ = unpose(posed, weights, transforms)
     error = (canonical - rest).norm(dim=-1)
-    assert error.mean() < 0.01 and error.median() < 0.003  # metres
+    assert error.mean() < 0.012 and error.median() < 0.002  # metres
 
 
 def test_zero_residual_is_the_prior_and_the_residual_is_bounded(body, kick) -> None:

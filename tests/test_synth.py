@@ -95,7 +95,7 @@ def _frames(body, motions, per_motion):
 def test_scans_are_watertight_for_every_family(body) -> None:
     parts = body_parts(body.faces)
     one_per_family = {MOTIONS[m].family: m for m in TRAIN_MOTIONS + OOD_MOTIONS}
-    for garment in ("dress", "none"):
+    for garment in ("dress", "tight", "none"):
         for name, pose, transl in _frames(body, one_per_family.values(), 1 if garment == "none" else 2):
             scan = scan_frame(body, parts, pose, transl, garment, seed=0)
             assert scan.is_watertight and scan.is_winding_consistent, (garment, name)

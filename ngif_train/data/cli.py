@@ -8,6 +8,7 @@ import numpy as np
 
 from ngif_train.cli_errors import run_cli
 from ngif_train.synth.motions import MOTIONS, OOD_MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS
+from ngif_train.synth.subject import GARMENTS
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -38,9 +39,9 @@ def _parser() -> argparse.ArgumentParser:
         )
         s.add_argument(
             "--garment",
-            choices=("dress", "none"),
+            choices=GARMENTS,
             default="dress",
-            help="what the subject wears ('none': the body alone; default dress)",
+            help="what the subject wears: a loose dress (default), tight shirt and shorts, or none",
         )
         s.add_argument(
             "--betas", type=float, nargs=10, metavar="B", help="body shape (10 values; default zeros)"

@@ -1,8 +1,8 @@
 """Typed configuration of the Neural-GIF networks, with strict JSON-friendly (de)serialisation.
 
-Default sizes are chosen for CPU serving (docs/model.md): a grid SDF query runs f_w, f_def and
-f_CSDF at ≈ 0.41 MFLOP per point (`ngif_train.model.flops`); the normal net runs only on mesh
-vertices.
+Default sizes are chosen for CPU serving (docs/model.md): a grid SDF query runs the skinning
+prior, f_w, f_def and f_CSDF at ≈ 0.41 MFLOP per point (`ngif_train.model.flops`); the normal net
+runs only on mesh vertices.
 """
 
 import dataclasses
@@ -37,20 +37,17 @@ class NetConfig:
 
 @dataclass(frozen=True)
 class PriorConfig:
-    """The skinning prior f_w is a residual on (`ngif_train.model.skinning_prior`): `vertices` posed
-    body vertices, kernel width `floor` + `spread` · (distance to the nearest), and the bound of
-    f_w's residual logits (`residual_bound` · tanh(g / `residual_bound`))."""
+    """The skinning prior f_w is a residual on (`ngif_train.model.skinning_prior`): kernel width
+    `floor` + `spread` · (distance to the nearest body part's capsule), and the bound of f_w's
+    residual logits (`residual_bound` · tanh(g / `residual_bound`))."""
 
-    vertices: int = 1024
-    floor: float = 0.003
-    spread: float = 0.3
+    floor: float = 0.005
+    spread: float = 0.5
     residual_bound: float = 4.0
 
     def __post_init__(self) -> None:
-        if self.vertices < 1 or self.floor <= 0 or self.spread < 0 or self.residual_bound <= 0:
-            raise ConfigError(
-                f"skinning prior: need vertices ≥ 1, floor > 0, spread ≥ 0, residual_bound > 0 ({self})"
-            )
+        if self.floor <= 0 or self.spread < 0 or self.residual_bound <= 0:
+            raise ConfigError(f"skinning prior: need floor > 0, spread ≥ 0, residual_bound > 0 ({self})")
 
 
 @dataclass(frozen=True)

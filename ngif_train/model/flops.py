@@ -51,9 +51,8 @@ def _skinning(config: ModelConfig) -> int:
         net = _net(config.skinning, NUM_JOINTS, NUM_JOINTS)
     if config.skinning is None or config.skinning_prior is None:
         return net
-    # The prior: distances to its K posed vertices (one 3 × K product) and the kernel average of
-    # their weights (one K × 24 product).
-    return net + 2 * config.skinning_prior.vertices * (3 + NUM_JOINTS)
+    # The prior: (p − a)·d and p·a against the 24 posed capsules (two 3 × 24 products).
+    return net + 2 * 2 * 3 * NUM_JOINTS
 
 
 def count_flops(config: ModelConfig) -> FlopCount:

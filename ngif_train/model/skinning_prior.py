@@ -1,16 +1,18 @@
-"""A smooth skinning-weight prior of posed points: diffused weights of a thinned body posed in the graph.
+"""A smooth skinning-weight prior of posed points: which body part's capsule is nearest, softly.
 
-K body vertices (farthest-point samples of the canonical body) are posed by linear blend skinning
-with the frame's joint transforms; a point p takes the kernel average of their weights,
+Each joint's body part (the canonical vertices it skins most) is summarised by a capsule: the
+segment spanned by the part along its principal axis and the median distance of its vertices to
+it. In a pose, every capsule moves rigidly with its joint's transform Bⱼ; a point p takes
 
-    w_prior(p) = Σₖ aₖ wₖ / Σₖ aₖ,   aₖ = exp(−(dₖ − d₀) / h),   h = floor + spread · d₀,
+    w_prior(p) = softmax(−sⱼ / h),   sⱼ = ‖p − segⱼ‖ − rⱼ,   h = floor + spread · max(minⱼ sⱼ, 0),
 
-dₖ = ‖p − vₖ‖, d₀ = minₖ dₖ. On the body this is close to the body's own weights; away from it
-the kernel widens, so free space between two legs blends both legs and a point far from every
-limb keeps the weights of the body part nearest to it in *this* pose. f_w then only learns a
-bounded residual (`ngif_train.model.neural_gif`): in a pose it never saw, the mapping stays
-the body's, and un-posed free space cannot land inside another canonical body part.
-Everything is dense tensor code (two small matrix products per point), so it traces to ONNX.
+so on the body it follows the part it lies on, where two capsules overlap (at a joint) it blends
+them, and away from the body the kernel widens: free space between two legs blends both legs and a
+point far from every limb keeps the weights of the part nearest to it in *this* pose. f_w then only
+learns a bounded residual (`ngif_train.model.neural_gif`): in a pose it never saw the mapping stays
+the body's, and un-posed free space cannot land inside another canonical body part. Joints that
+skin (almost) no vertex get no capsule and a prior weight of 0. Per point this is two 3 × 24
+matrix products and a few (N, 24) elementwise operations, and it traces to standard ONNX.
 """
 
 import numpy as np
@@ -19,53 +21,81 @@ import torch
 from ngif_train.body.skeleton import NUM_JOINTS
 from ngif_train.model.config import PriorConfig
 
-_DIST_EPS = 1e-12
+_MIN_VERTICES = 20  # a joint skinning fewer vertices (most) gets no capsule
+_TRIM = 0.02  # the segment spans the part's projections on its axis between these quantiles
 
 
-def farthest_points(points: np.ndarray, count: int) -> np.ndarray:
-    """Indices of `count` farthest-point samples of points (V, 3), starting from the first point."""
-    count = min(count, len(points))
-    chosen = np.zeros(count, dtype=np.int64)
-    gap = np.full(len(points), np.inf)
-    for k in range(1, count):
-        gap = np.minimum(gap, np.linalg.norm(points - points[chosen[k - 1]], axis=1))
-        chosen[k] = int(np.argmax(gap))
-    return chosen
+def part_capsules(vertices: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per joint, a capsule of the canonical body part it skins most: segment ends (24, 2, 3),
+    radius (24,) and whether the joint has such a part at all (24,) bool."""
+    ends = np.zeros((NUM_JOINTS, 2, 3))
+    radius = np.zeros(NUM_JOINTS)
+    present = np.zeros(NUM_JOINTS, dtype=bool)
+    owner = weights.argmax(1)
+    for j in range(NUM_JOINTS):
+        part = vertices[owner == j]
+        if len(part) >= _MIN_VERTICES:
+            ends[j], radius[j] = _capsule(part)
+            present[j] = True
+    return ends, radius, present
+
+
+def _capsule(piece: np.ndarray) -> tuple[np.ndarray, float]:
+    """Segment ends (2, 3) and radius of a capsule around points (M, 3), along their main axis."""
+    centre = piece.mean(0)
+    axis = np.linalg.svd(piece - centre, full_matrices=False)[2][0]
+    along = (piece - centre) @ axis
+    lo, hi = np.quantile(along, [_TRIM, 1 - _TRIM])
+    r = np.median(_segment_distance(piece, *(centre + np.outer([lo, hi], axis))))
+    # Pull the segment's ends in by the radius, so the capsule's caps end where the piece does
+    # (a fat upper arm's cap would otherwise claim the forearm of a bent elbow).
+    shrink = min(r, 0.5 * (hi - lo))
+    end = centre + np.outer([lo + shrink, hi - shrink], axis)
+    return end, float(np.median(_segment_distance(piece, end[0], end[1])))
+
+
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = b - a
+    t = np.clip((points - a) @ d / max(float(d @ d), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(points - a - t[:, None] * d, axis=1)
 
 
 class SkinningPrior(torch.nn.Module):
-    """Prior blend weights (B, N, 24) of posed points from `config.vertices` posed body vertices."""
+    """Prior blend weights (B, N, 24) of posed points from the body parts' capsules."""
 
     def __init__(self, config: PriorConfig) -> None:
         super().__init__()
         self.config = config
-        self.register_buffer("rest_vertices", torch.zeros(config.vertices, 3))
-        self.register_buffer("vertex_weights", torch.full((config.vertices, NUM_JOINTS), 1.0 / NUM_JOINTS))
+        self.register_buffer("starts", torch.zeros(NUM_JOINTS, 3))
+        self.register_buffer("ends", torch.zeros(NUM_JOINTS, 3))
+        self.register_buffer("radius", torch.zeros(NUM_JOINTS))
+        self.register_buffer("absent", torch.zeros(NUM_JOINTS))  # 1 where a joint has no part
 
     @torch.no_grad()
     def set_body(self, vertices: np.ndarray, weights: np.ndarray) -> None:
-        """Take the prior's vertices from a canonical body: vertices (V, 3), weights (V, 24)."""
-        index = farthest_points(np.asarray(vertices, np.float64), self.config.vertices)
-        if len(index) < self.config.vertices:
-            raise ValueError(f"the body has {len(vertices)} vertices, the prior needs {self.config.vertices}")
-        self.rest_vertices.copy_(torch.as_tensor(vertices[index], dtype=torch.float32))
-        self.vertex_weights.copy_(torch.as_tensor(weights[index], dtype=torch.float32))
+        """Fit the capsules to a canonical body: vertices (V, 3), skinning weights (V, 24)."""
+        ends, radius, present = part_capsules(np.asarray(vertices, np.float64), np.asarray(weights))
+        self.starts.copy_(torch.as_tensor(ends[:, 0], dtype=torch.float32))
+        self.ends.copy_(torch.as_tensor(ends[:, 1], dtype=torch.float32))
+        self.radius.copy_(torch.as_tensor(radius, dtype=torch.float32))
+        self.absent.copy_(torch.as_tensor(~present, dtype=torch.float32))
 
-    def posed_vertices(self, transforms: torch.Tensor) -> torch.Tensor:
-        """The prior's vertices (B, K, 3) posed by LBS with joint transforms (B, 24, 4, 4)."""
-        blended = (self.vertex_weights @ transforms.reshape(-1, NUM_JOINTS, 16)).reshape(
-            -1, len(self.rest_vertices), 4, 4
-        )
-        rot, trans = blended[..., :3, :3], blended[..., :3, 3]
-        return (rot * self.rest_vertices[None, :, None, :]).sum(-1) + trans
+    def surface_distance(self, points: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
+        """Signed distance (B, N, 24) of posed points (B, N, 3) to each posed capsule's surface."""
+        rot, trans = transforms[..., :3, :3], transforms[..., :3, 3]  # each capsule moves with its joint
+        a = (rot * self.starts[None, :, None, :]).sum(-1) + trans  # posed segment starts (B, 24, 3)
+        d = (rot * (self.ends - self.starts)[None, :, None, :]).sum(-1)  # posed directions
+        origin = trans[:, :1]  # about the root: small numbers whatever the translation
+        p, a = points - origin, a - origin
+        pa = p @ d.transpose(1, 2) - (a * d).sum(-1)[:, None]  # (p − a)·d, (B, N, 24)
+        dd = (d * d).sum(-1)[:, None].clamp_min(1e-12)
+        t = (pa / dd).clamp(0.0, 1.0)
+        pa2 = (p * p).sum(-1, keepdim=True) - 2 * (p @ a.transpose(1, 2)) + (a * a).sum(-1)[:, None]
+        squared = (pa2 - 2 * t * pa + t * t * dd).clamp_min(0.0)
+        return torch.sqrt(squared + 1e-12) - self.radius
 
     def forward(self, points: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
-        vertices = self.posed_vertices(transforms)
-        origin = vertices[:, :1]
-        p, v = points - origin, vertices - origin
-        squared = (p * p).sum(-1, keepdim=True) - 2 * (p @ v.transpose(1, 2)) + (v * v).sum(-1)[:, None]
-        distance = torch.sqrt(squared.clamp_min(0) + _DIST_EPS)  # (B, N, K)
-        nearest = distance.min(-1, keepdim=True).values
-        width = self.config.floor + self.config.spread * nearest
-        kernel = torch.exp(-(distance - nearest) / width)
-        return (kernel @ self.vertex_weights) / kernel.sum(-1, keepdim=True)
+        s = self.surface_distance(points, transforms) + 1e3 * self.absent  # no part: never nearest
+        nearest = s.min(-1, keepdim=True).values
+        width = self.config.floor + self.config.spread * nearest.clamp_min(0.0)
+        return torch.softmax(-(s - nearest) / width, -1)

@@ -84,7 +84,7 @@ def dress_mesh(
     top_center = np.array([center[0], center[1] + 0.05, center[2]])
     # The hem closes in a shallow dome above its lowest point, so the cap never cuts the wall.
     hem_center = np.array([center[0], center[1] - drop[-1].max() + 0.03, center[2]])
-    return _closed_tube(wall, top_center, hem_center, style.rings, style.segments)
+    return closed_tube(wall, top_center, hem_center, style.rings, style.segments)
 
 
 def _resample_by_length(
@@ -141,7 +141,7 @@ def _leg_spread(pose: np.ndarray) -> float:
     return float(np.linalg.norm(lh - rh))
 
 
-def _closed_tube(
+def closed_tube(
     wall: np.ndarray, top: np.ndarray, bottom: np.ndarray, rings: int, segs: int
 ) -> trimesh.Trimesh:
     """A closed, outward-oriented mesh from a ring grid (rings × segs, top ring first) and two caps."""

@@ -21,8 +21,9 @@ from ngif_train.parallel import complete_frames
 from ngif_train.synth.garment import DressStyle, dress_mesh
 from ngif_train.synth.motions import MOTIONS, OOD_MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS, motion_frames
 from ngif_train.synth.scan import body_parts, union_scan
+from ngif_train.synth.tight_garment import TightStyle, tight_garment
 
-GARMENTS = ("dress", "none")
+GARMENTS = ("dress", "tight", "none")
 
 
 @dataclass(frozen=True)
@@ -39,11 +40,11 @@ def scan_frame(
 ):
     """The watertight scan (trimesh) of `body` in one pose wearing `garment`."""
     vertices, joints = body.pose(pose, transl)
-    garments = (
-        [dress_mesh(vertices[0], body.weights, joints[0], pose, DressStyle(), seed)]
-        if garment == "dress"
-        else []
-    )
+    garments = []
+    if garment == "dress":
+        garments = [dress_mesh(vertices[0], body.weights, joints[0], pose, DressStyle(), seed)]
+    elif garment == "tight":
+        garments = tight_garment(vertices[0], body.weights, joints[0], pose, TightStyle(), seed)
     return union_scan(vertices[0], body.faces, parts, garments)
 
 

@@ -61,10 +61,10 @@ def default_stages() -> tuple[StageConfig, ...]:
     sdf = LossWeights(sdf=1.0, skinning=0.1, canonical=1.0, residual=0.01)
     return (
         StageConfig("skinning", 1000, ("skinning",), 2e-3, 2e-4, skinning),
-        StageConfig("sdf", 3000, ("skinning", "sdf"), 1e-3, 1e-4, sdf),
+        StageConfig("sdf", 6000, ("skinning", "sdf"), 1e-3, 1e-4, sdf),
         StageConfig(
             "displacement",
-            2000,
+            4000,
             ("sdf", "displacement"),
             5e-4,
             2e-5,
