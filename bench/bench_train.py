@@ -1,11 +1,11 @@
-"""Benchmark: train the default model on the default subject, time it, evaluate it against the targets.
+"""Benchmark: build a subject, train the default model on it, time both, evaluate against the targets.
 
-    python bench/bench_train.py --data data/default --out runs/bench [--eval-every 1] [--threads 2]
+    python bench/bench_train.py --garment dress --data data/dress --out runs/bench [--eval-every 1]
 
-Builds the default subject first when `--data` does not exist (`ngif-data build`, not timed).
-Prints the training wall time (process start to model.pt, data loading included), the FLOPs per
-point of the model, the evaluation table on the held-out motions at 256³ and each issue-3 target
-with the measured figure. A figure, not a test: nothing is asserted.
+Builds the subject first when `--data` does not exist (`ngif-data build --garment G`, timed).
+Prints the build and training wall times (process start to model.pt, data loading included), the
+FLOPs per point of the model, the evaluation table on the held-out sequences at 256³ and each
+target of the subject with the measured figure. A figure, not a test: nothing is asserted.
 """
 
 import argparse
@@ -21,7 +21,11 @@ from yardstick import yardstick_line
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.model.flops import count_flops
 
-TARGETS = (("iou", ">=", 0.97), ("p2s_mm", "<=", 5.0), ("fscore", ">=", 98.5))
+TARGETS = {  # per subject, on the held-out sequences (docs/evaluation.md)
+    "tight": (("iou", ">=", 0.97), ("p2s_mm", "<=", 5.0), ("fscore", ">=", 98.5), ("ghost_pct", "<=", 0.5)),
+    "dress": (("iou", ">=", 0.93), ("p2s_mm", "<=", 8.0), ("fscore", ">=", 90.0), ("ghost_pct", "<=", 1.0)),
+}
+BUILD_MINUTES = 20.0
 TRAIN_MINUTES = 45.0
 
 
@@ -33,30 +37,26 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--data", type=Path, default=Path("data/default"))
+    parser.add_argument("--garment", choices=sorted(TARGETS), default="dress")
+    parser.add_argument("--data", type=Path, default=Path("data/dress"))
     parser.add_argument("--out", type=Path, default=Path("runs/bench"))
     parser.add_argument("--config", type=Path, help="config override (default: the default config)")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--eval-every", type=int, default=1, help="evaluate every k-th held-out frame")
     parser.add_argument("--resolution", type=int, default=256)
     args = parser.parse_args()
+    print(yardstick_line())
+    build = None
     if not args.data.exists():
-        subprocess.run(
-            [
-                sys.executable,
-                "-c",
-                "from ngif_train.data.cli import main; main()",
-                "build",
-                "--out",
-                str(args.data),
-            ],
-            check=True,
-        )
+        start = time.perf_counter()
+        code = "from ngif_train.data.cli import main; main()"
+        command = [sys.executable, "-c", code, "build", "--out", str(args.data), "--garment", args.garment]
+        subprocess.run([*command, "--quiet"], check=True)
+        build = (time.perf_counter() - start) / 60
     train = ["ngif_train.training.cli", "--data", str(args.data), "--out", str(args.out / "run")]
     train += ["--threads", str(args.threads), "--no-progress"]
     if args.config:
         train += ["--config", str(args.config)]
-    print(yardstick_line())
     start = time.perf_counter()
     _run(train)
     wall = (time.perf_counter() - start) / 60
@@ -68,11 +68,14 @@ def main() -> None:
     _run(evaluate)
     with open(args.out / "eval" / "full" / "metrics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    mean = {k: float(np.mean([float(r[k]) for r in rows])) for k in ("iou", "p2s_mm", "fscore", "seconds")}
+    keys = ("iou", "p2s_mm", "fscore", "ghost_pct", "seconds")
+    mean = {k: float(np.mean([float(r[k]) for r in rows])) for k in keys}
+    if build is not None:
+        print(f"\ndata build wall time: {build:.1f} min (target ≤ {BUILD_MINUTES:g} min)")
     print(f"\ntraining wall time: {wall:.1f} min (target ≤ {TRAIN_MINUTES:g} min, {args.threads} threads)")
     print(f"FLOPs per point: SDF path {flops.sdf_path / 1e6:.3f} M, normals {flops.normals / 1e6:.3f} M more")
     print(f"meshing: {mean['seconds']:.1f} s per frame at {args.resolution}³ ({len(rows)} held-out frames)")
-    for key, op, bound in TARGETS:
+    for key, op, bound in TARGETS[args.garment]:
         ok = mean[key] >= bound if op == ">=" else mean[key] <= bound
         print(f"{key}: {mean[key]:.4g} (target {op} {bound:g}) {'met' if ok else 'MISSED'}")
 

@@ -1,12 +1,10 @@
 """The synthetic subject: motion library, determinism, watertight scans, the dress is not LBS."""
 
-import re
-from pathlib import Path
-
 import igl
 import numpy as np
 import pytest
 import trimesh
+from viewer_presets import viewer_presets
 
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.body.skinning import skin_points
@@ -59,26 +57,8 @@ def test_library_covers_the_families_and_holds_out_whole_sequences(body) -> None
         assert gap > 1e-3, f"{name} repeats a training frame"
 
 
-def _viewer_presets() -> dict[str, np.ndarray]:
-    """The viewer's presets as SMPL poses, read from viewer.js (its sliders and preset table)."""
-    js = (Path(__file__).parents[1] / "ngif_serve" / "static" / "viewer.js").read_text()
-    sliders = {
-        label: (int(joint), int(axis), int(sign))
-        for label, joint, axis, sign in re.findall(r'\["([^"]+)", (\d+), (\d), (-?1),', js)
-    }
-    table = js[js.index("const PRESETS = {") : js.index("};", js.index("const PRESETS = {"))]
-    presets = {}
-    for name, body in re.findall(r'"?([\w-]+)"?: \{([^}]*)\}', table):
-        pose = np.zeros(72)
-        for label, degrees in re.findall(r'"([^"]+)": (-?\d+)', body):
-            joint, axis, sign = sliders[label]
-            pose[3 * joint + axis] += sign * np.radians(float(degrees))
-        presets[name] = pose
-    return presets
-
-
 def test_viewer_presets_are_in_the_training_distribution() -> None:
-    presets = _viewer_presets()
+    presets = viewer_presets()
     assert set(presets) == set(PRESET_NAMES)
     train = np.concatenate([motion_poses(m) for m in TRAIN_MOTIONS])
     for name, pose in presets.items():

@@ -1,9 +1,10 @@
 """`ngif-eval --data DIR --model [NAME=]CKPT ... --out DIR`: meshes, metrics and comparisons.
 
-For every frame of the held-out motions (or `--frames`), each model's mesh at `--resolution`
-is scored against the scan (docs/metrics.md). Writes OUT/NAME/meshes/*.ply, OUT/NAME/metrics.csv,
-OUT/results.md (a table per model, per motion and overall, then a comparison) and
-OUT/renders/*.png (ground truth beside each model). `--poses FILE` meshes a pose file instead.
+For every frame of the held-out motions (`--part ood`: the out-of-distribution ones; or
+`--frames`), each model's mesh at `--resolution` is scored against the scan (docs/metrics.md).
+Writes OUT/NAME/meshes/*.ply, OUT/NAME/metrics.csv, OUT/results.md (a table per model, per motion
+and overall, then a comparison) and OUT/renders/*.png (ground truth beside each model).
+`--poses FILE` meshes a pose file instead.
 """
 
 import argparse
@@ -42,7 +43,10 @@ def _parser() -> argparse.ArgumentParser:
         "--resolution", type=int, default=256, help="grid cells along the longest side (default 256)"
     )
     p.add_argument(
-        "--part", choices=("test", "train"), default="test", help="split part to evaluate (default test)"
+        "--part",
+        choices=("test", "ood", "train"),
+        default="test",
+        help="split part: held-out sequences (test, default), out-of-distribution ones (ood), or train",
     )
     p.add_argument("--frames", nargs="+", metavar="ID", help="frame ids to evaluate instead of --part")
     p.add_argument("--every", type=int, default=1, help="evaluate every k-th frame (default 1: all)")
