@@ -19,6 +19,7 @@ from ngif_train.synth.motions import (
     TRAIN_MOTIONS,
     motion_frames,
     motion_poses,
+    preset_pose,
 )
 from ngif_train.synth.scan import body_parts
 from ngif_train.synth.subject import scan_frame
@@ -60,6 +61,8 @@ def test_library_covers_the_families_and_holds_out_whole_sequences(body) -> None
 def test_viewer_presets_are_in_the_training_distribution() -> None:
     presets = viewer_presets()
     assert set(presets) == set(PRESET_NAMES)
+    for name, pose in presets.items():
+        np.testing.assert_allclose(preset_pose(name), pose, atol=1e-9)
     train = np.concatenate([motion_poses(m) for m in TRAIN_MOTIONS])
     for name, pose in presets.items():
         gap = np.abs(train - pose).max(-1).min()

@@ -461,6 +461,14 @@ def _library() -> tuple[dict[str, MotionSpec], tuple[str, ...], tuple[str, ...],
 MOTIONS, TRAIN_MOTIONS, TEST_MOTIONS, OOD_MOTIONS = _library()
 
 
+def preset_pose(name: str) -> np.ndarray:
+    """The SMPL pose (72,) of a viewer preset (one of PRESET_NAMES)."""
+    pose = np.zeros((24, 3))
+    for joint, rotvec in _preset(PRESET_NAMES.index(name)).items():
+        pose[_J[joint]] = rotvec
+    return pose.reshape(72)
+
+
 def motion_poses(name: str, n_frames: int | None = None) -> np.ndarray:
     """Poses (n_frames, 72) of sequence `name` (its own frame count by default), clipped to the
     joint limits."""
