@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 import torch
 
 from ngif_train.body.mannequin import load_mannequin
@@ -165,3 +166,22 @@ def test_part_skinning_equals_24_separate_mlps() -> None:
         if i < len(parts.weights) - 1:
             h = parts.act(h)
     assert torch.allclose(parts(local), h[..., 0], atol=1e-5)
+
+
+def test_chain_pose_conditioning_sees_the_whole_limb() -> None:
+    """A point on the shin (all weight on the knee) is conditioned on the hip's pose too, and on
+    nothing of the other leg or the arms."""
+    from ngif_train.body.skeleton import JOINT_NAMES, PARENTS
+    from ngif_train.model.features import chain_matrix, weighted_pose
+
+    j = {name: i for i, name in enumerate(JOINT_NAMES)}
+    w = torch.zeros(1, 1, 24)
+    w[..., j["left_knee"]] = 1.0
+    chained = w @ chain_matrix(PARENTS)
+    assert {i for i in range(24) if chained[0, 0, i] > 0} == {j["pelvis"], j["left_hip"], j["left_knee"]}
+    pose = torch.zeros(1, 72)
+    pose[0, 3 * j["left_hip"]] = 0.8  # flex the hip only
+    assert weighted_pose(w, pose).abs().max() == 0  # the paper's w∘θ cannot see it
+    assert weighted_pose(chained, pose).abs().max() == pytest.approx(0.8)
+    pose[0, 3 * j["right_hip"]] = 0.5  # the other leg changes nothing
+    assert weighted_pose(chained, pose).abs().sum() == pytest.approx(0.8)

@@ -1,6 +1,6 @@
 """Checkpoints: one file that holds everything later stages need (docs/model.md).
 
-    format, version          "ngif-checkpoint", 1
+    format, version          "ngif-checkpoint", 2 (2: the skinning prior and the chain pose conditioning)
     config                   the full run config (its "model" part builds the networks)
     state_dict               network weights (and the skeleton buffers)
     skeleton                 parents, rest_joints (24, 3), joint_dirs (24, 3, 10)
@@ -25,7 +25,7 @@ from ngif_train.model.config import ConfigError, ModelConfig, from_dict
 from ngif_train.model.neural_gif import NeuralGIF
 
 FORMAT = "ngif-checkpoint"
-VERSION = 1
+VERSION = 2
 
 
 class CheckpointError(ValueError):

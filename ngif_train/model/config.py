@@ -61,7 +61,8 @@ class ModelConfig:
     (`ngif_train.model.part_skinning`); off (the default), it is the paper's one MLP of the posed
     point and its distances to the posed joints. skinning_prior: f_w's output is a bounded
     residual on smooth body weights, w = softmax(log(w_prior + ε) + Δ) (None: the paper's plain
-    softmax of f_w).
+    softmax of f_w). pose_chain: the pose conditioning is w'∘θ with w' = w summed down the
+    kinematic chain (`ngif_train.model.features.chain_matrix`); off, the paper's w∘θ.
     """
 
     skinning: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=4, octaves=4))
@@ -71,6 +72,7 @@ class ModelConfig:
     shape_displacement: NetConfig | None = None
     skinning_parts: bool = False  # f_w is 24 per-joint MLPs of the point in their joint's frame
     skinning_prior: PriorConfig | None = field(default_factory=PriorConfig)
+    pose_chain: bool = True  # w∘θ weighs each joint by the point's weight on it and on its descendants
     base_frequency: float = math.pi  # rad/m of the lowest octave
     leaky_slope: float = 0.1
 

@@ -49,6 +49,22 @@ def root_frame(points: torch.Tensor, joints: torch.Tensor, transforms: torch.Ten
     return (points - joints[:, None, 0]) @ rot
 
 
+def chain_matrix(parents: tuple[int, ...]) -> torch.Tensor:
+    """(24, 24): row k has ones at joint k and at every ancestor of k (parents[root] = −1).
+
+    weights @ chain_matrix gives each joint the point's weight on it *and on every joint below it*:
+    a point on the shin then weighs the hip and the knee fully, so the weighted pose tells the
+    canonical networks how the whole leg is posed, not only the joint the point moves with.
+    """
+    chain = torch.zeros(len(parents), len(parents))
+    for k in range(len(parents)):
+        j = k
+        while j >= 0:
+            chain[k, j] = 1.0
+            j = parents[j]
+    return chain
+
+
 def weighted_pose(weights: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
     """w∘θ (B, N, 69): each non-root joint's axis-angle scaled by the point's weight for that joint.
 

@@ -16,6 +16,8 @@ from ngif_train.model.part_skinning import part_skinning_flops
 _BLEND = 2 * NUM_JOINTS * 16  # Σ wᵢBᵢ over 4×4 transforms
 _TRANSFORM = 2 * 9 + 2 * 9  # root-frame rotation of p and the un-posing 3×3 product
 _JOINT_FRAMES = 2 * 9 * NUM_JOINTS  # the point rotated into each joint frame (skinning_parts)
+_POSE = 2 * (NUM_JOINTS - 1) * POSE_COND_DIM  # w∘θ as one product with the block matrix of θ
+_CHAIN = 2 * NUM_JOINTS * NUM_JOINTS  # weights summed down the kinematic chain (pose_chain)
 
 
 @dataclass(frozen=True)
@@ -23,7 +25,7 @@ class FlopCount:
     """Per-point FLOPs of each part of a query."""
 
     skinning: int
-    geometry: int  # blending and applying transforms
+    geometry: int  # blending and applying transforms, the weighted pose
     displacement: int
     sdf: int
     normals: int
@@ -61,7 +63,11 @@ def count_flops(config: ModelConfig) -> FlopCount:
     frames = config.skinning is not None and config.skinning_parts
     return FlopCount(
         skinning=_skinning(config),
-        geometry=_BLEND + _TRANSFORM + (_JOINT_FRAMES if frames else 0),
+        geometry=_BLEND
+        + _TRANSFORM
+        + _POSE
+        + (_CHAIN if config.pose_chain else 0)
+        + (_JOINT_FRAMES if frames else 0),
         displacement=_net(config.displacement, cond, 3) + _net(config.shape_displacement, NUM_BETAS, 3),
         sdf=_net(config.sdf, cond, 1),
         normals=_net(config.normals, cond, 3),

@@ -2,12 +2,13 @@
 
     w   = softmax(log(w_prior(p) + ε) + Δ),  Δ = b·tanh(f_w(R₀ᵀ(p − J₀), ‖p − Jⱼ‖/Σ‖p − Jⱼ‖) / b)
     p̄   = (Σ wᵢBᵢ)⁻¹ p                                   closed-form affine inverse
-    Δp̄  = f_def(p̄ − J̄₀, [w∘θ, ‖p̄ − J̄ⱼ‖])  (+ f_def-β(p̄ − J̄₀, β) when enabled)
-    d   = f_CSDF(q − J̄₀, [w∘θ, ‖q − J̄ⱼ‖]),  q = p̄ + Δp̄
-    n   = normalise((Σ wᵢBᵢ)₃ₓ₃⁻ᵀ f_norm(q − J̄₀, [w∘θ, ‖q − J̄ⱼ‖]))
+    Δp̄  = f_def(p̄ − J̄₀, [w'∘θ, ‖p̄ − J̄ⱼ‖])  (+ f_def-β(p̄ − J̄₀, β) when enabled)
+    d   = f_CSDF(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖]),  q = p̄ + Δp̄
+    n   = normalise((Σ wᵢBᵢ)₃ₓ₃⁻ᵀ f_norm(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖]))
 
 Bᵢ include the translation, Jⱼ are the posed joints and J̄ⱼ the canonical (rest) joints of β;
-w_prior is the smooth body prior (`skinning_prior`; without it w = softmax(f_w(…)), the paper's).
+w_prior is the smooth body prior (`skinning_prior`; without it w = softmax(f_w(…)), the paper's);
+w' = w summed down the kinematic chain (`pose_chain`; without it w' = w, the paper's w∘θ).
 Everything is batched tensor code without data-dependent control flow, so it traces to ONNX.
 """
 
@@ -19,6 +20,7 @@ from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS, Skeleton, SkeletonDa
 from ngif_train.model.affine import apply_3x3, unpose
 from ngif_train.model.config import ModelConfig
 from ngif_train.model.features import (
+    chain_matrix,
     joint_distances,
     joint_frames,
     l1_normalised,
@@ -72,6 +74,8 @@ class NeuralGIF(torch.nn.Module):
         self.shape_net = (
             Field(config.shape_displacement, config, NUM_BETAS, 3) if config.shape_displacement else None
         )
+        if config.pose_chain:
+            self.register_buffer("chain", chain_matrix(self.skeleton.parents), persistent=False)
         self.prior = (
             SkinningPrior(config.skinning_prior) if config.skinning and config.skinning_prior else None
         )
@@ -127,7 +131,7 @@ class NeuralGIF(torch.nn.Module):
         if weights is None:
             weights, residual = self.skinning_weights(points, joints, transforms)
         canonical, inv_rot = unpose(points, weights, transforms)
-        pose_cond = weighted_pose(weights, pose)
+        pose_cond = weighted_pose(weights @ self.chain if self.config.pose_chain else weights, pose)
         origin = rest[:, None, 0]
         delta = None
         if displacement and (self.displacement is not None or self.shape_net is not None):
