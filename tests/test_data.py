@@ -185,7 +185,7 @@ def test_poses_file_gives_ground_truth_scans(tmp_path: Path) -> None:
 
 
 def test_synth_refuses_to_mix_subjects(tiny_subject: Path) -> None:
-    r = _cli("synth", "--out", str(tiny_subject), "--motions", "squat", "--frames", "2", "--quiet")
+    r = _cli("synth", "--out", str(tiny_subject), "--motions", "squat_00", "--frames", "2", "--quiet")
     assert r.returncode == 2 and "different subject" in r.stderr
 
 
