@@ -13,7 +13,9 @@ case "$garment" in
 esac
 bin=.venv/bin
 [ -d "data/$garment" ] || "$bin/ngif-data" build --out "data/$garment" --garment "$garment"
-"$bin/ngif-train" --data "data/$garment" --out "runs/$garment" --threads "${THREADS:-2}" --resume
+config=()  # a model's train_config.json holds what it trains differently from the defaults
+[ -f "models/$name/train_config.json" ] && config=(--config "models/$name/train_config.json")
+"$bin/ngif-train" --data "data/$garment" --out "runs/$garment" --threads "${THREADS:-2}" --resume "${config[@]}"
 mkdir -p "models/$name"
 cp "runs/$garment/model.pt" "models/$name/model.pt"
 "$bin/ngif-export" "models/$name/model.pt" "ngif_serve/models/$name.onnx"

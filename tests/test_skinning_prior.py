@@ -5,12 +5,12 @@ import pytest
 import torch
 
 from ngif_train.body.mannequin import load_mannequin
-from ngif_train.body.skeleton import Skeleton
-from ngif_train.model.affine import unpose
+from ngif_train.body.skeleton import JOINT_NAMES, Skeleton
+from ngif_train.model.affine import repose, unpose
 from ngif_train.model.config import ModelConfig, NetConfig, PriorConfig
 from ngif_train.model.neural_gif import NeuralGIF
 from ngif_train.model.skinning_prior import SkinningPrior, part_capsules
-from ngif_train.synth.motions import motion_frames
+from ngif_train.synth.motions import motion_frames, preset_pose
 
 
 @pytest.fixture(scope="module")
@@ -77,3 +77,33 @@ def test_zero_residual_is_the_prior_and_the_residual_is_bounded(body, kick) -> N
     ratio = torch.log(weights) - torch.log(prior + 1e-3)
     spread = ratio.amax(-1) - ratio.amin(-1)
     assert spread.max() <= 2 * bound + 1e-4
+
+
+def test_cycle_gate_removes_folded_free_space_but_keeps_the_body(body) -> None:
+    """With an SDF that says "inside" everywhere, the cycle gate leaves the body inside and puts
+    free space that the blend folds into the canonical body outside (a ghost removed)."""
+    tiny = NetConfig(width=16, depth=2, octaves=1)
+    config = ModelConfig(skinning=tiny, displacement=None, sdf=tiny, normals=None)
+    model = NeuralGIF(config, body.skeleton)
+    model.prior.set_body(body.vertices, body.weights)
+    with torch.no_grad():
+        model.sdf_net.mlp.zero_output().out.bias.fill_(-1.0)
+    pose = torch.tensor(preset_pose("Walk")[None], dtype=torch.float32)
+    zeros = torch.zeros(1, 3)
+    index = np.random.default_rng(1).choice(len(body.vertices), 2000, replace=False)
+    rest = torch.tensor(body.vertices[index], dtype=torch.float32)[None]
+    weights = torch.tensor(body.weights[index], dtype=torch.float32)[None]
+    _, transforms = model.skeleton(pose, torch.zeros(1, 10), zeros)
+    posed = repose(rest, weights, transforms)
+    on_body = model.query(posed, pose, torch.zeros(1, 10), zeros).sdf
+    assert (on_body < 0).float().mean() > 0.99
+    joints, _ = model.skeleton(pose, torch.zeros(1, 10), zeros)
+    heel = joints[0, JOINT_NAMES.index("right_ankle")]
+    behind = heel + torch.stack(
+        [torch.zeros(50), torch.linspace(0.0, 0.2, 50), -torch.linspace(0.2, 0.4, 50)], -1
+    )
+    canonical, _ = unpose(behind[None], model.prior(behind[None], transforms), transforms)
+    folded = model.cycle_distance(behind[None], canonical, transforms) > config.cycle_gate
+    assert folded.any()  # the walk's rear leg folds some of that space
+    sdf = model.query(behind[None], pose, torch.zeros(1, 10), zeros).sdf
+    assert (sdf[folded] > 0).all()

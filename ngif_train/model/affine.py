@@ -44,6 +44,12 @@ def apply_3x3(matrices: torch.Tensor, vectors: torch.Tensor) -> torch.Tensor:
     return (matrices * vectors[..., None, :]).sum(-1)
 
 
+def repose(points: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
+    """Posed points (Σ wᵢBᵢ) p̄ (B, N, 3) of canonical points (B, N, 3): linear blend skinning."""
+    blended = blend_transforms(weights, transforms)
+    return apply_3x3(blended[..., :3, :3], points) + blended[..., :3, 3]
+
+
 def unpose(
     points: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:

@@ -63,6 +63,9 @@ class ModelConfig:
     residual on smooth body weights, w = softmax(log(w_prior + ε) + Δ) (None: the paper's plain
     softmax of f_w). pose_chain: the pose conditioning is w'∘θ with w' = w summed down the
     kinematic chain (`ngif_train.model.features.chain_matrix`); off, the paper's w∘θ.
+    cycle_gate: a posed point whose un-posing is inconsistent — re-posed from its canonical place
+    with the prior's canonical weights it lands more than `cycle_gate` metres plus its distance
+    away — is outside (`ngif_train.model.neural_gif`); None switches the gate off.
     """
 
     skinning: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=4, octaves=4))
@@ -73,6 +76,7 @@ class ModelConfig:
     skinning_parts: bool = False  # f_w is 24 per-joint MLPs of the point in their joint's frame
     skinning_prior: PriorConfig | None = field(default_factory=PriorConfig)
     pose_chain: bool = True  # w∘θ weighs each joint by the point's weight on it and on its descendants
+    cycle_gate: float | None = 0.1  # m: sdf ≥ (cycle distance − this) (needs the skinning prior)
     base_frequency: float = math.pi  # rad/m of the lowest octave
     leaky_slope: float = 0.1
 

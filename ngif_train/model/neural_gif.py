@@ -3,7 +3,7 @@
     w   = softmax(log(w_prior(p) + ε) + Δ),  Δ = b·tanh(f_w(R₀ᵀ(p − J₀), ‖p − Jⱼ‖/Σ‖p − Jⱼ‖) / b)
     p̄   = (Σ wᵢBᵢ)⁻¹ p                                   closed-form affine inverse
     Δp̄  = f_def(p̄ − J̄₀, [w'∘θ, ‖p̄ − J̄ⱼ‖])  (+ f_def-β(p̄ − J̄₀, β) when enabled)
-    d   = f_CSDF(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖]),  q = p̄ + Δp̄
+    d   = max(f_CSDF(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖]), ‖LBS(p̄, w_prior(p̄)) − p‖ − g),  q = p̄ + Δp̄
     n   = normalise((Σ wᵢBᵢ)₃ₓ₃⁻ᵀ f_norm(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖]))
 
 Bᵢ include the translation, Jⱼ are the posed joints and J̄ⱼ the canonical (rest) joints of β;
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import torch
 
 from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS, Skeleton, SkeletonData
-from ngif_train.model.affine import apply_3x3, unpose
+from ngif_train.model.affine import apply_3x3, repose, unpose
 from ngif_train.model.config import ModelConfig
 from ngif_train.model.features import (
     chain_matrix,
@@ -103,6 +103,18 @@ class NeuralGIF(torch.nn.Module):
         prior = self.prior(points, transforms)
         return torch.softmax(torch.log(prior + _PRIOR_EPS) + residual, -1), residual
 
+    def cycle_distance(
+        self, points: torch.Tensor, canonical: torch.Tensor, transforms: torch.Tensor
+    ) -> torch.Tensor:
+        """‖LBS(p̄, w_prior^rest(p̄)) − p‖ (B, N): how far the un-posed point p̄, re-posed with the
+        prior's weights *at its canonical place*, lands from the posed point p. Small on the body
+        and on clothing that moves with it; large where blending transforms of differently posed
+        bones folded free space into the canonical body (a ghost)."""
+        rest = torch.eye(4, dtype=points.dtype, device=points.device).expand(transforms.shape)
+        assert self.prior is not None
+        back = repose(canonical, self.prior(canonical, rest), transforms)
+        return torch.sqrt(((back - points) ** 2).sum(-1) + _NORMAL_EPS)
+
     def blend_weights(
         self, points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor
     ) -> torch.Tensor:
@@ -145,6 +157,10 @@ class NeuralGIF(torch.nn.Module):
         q = canonical if delta is None else canonical + delta
         cond = torch.cat([pose_cond, joint_distances(q, rest)], -1)
         sdf = self.sdf_net(q - origin, cond)[..., 0]
+        if self.config.cycle_gate is not None and self.prior is not None:
+            sdf = torch.maximum(
+                sdf, self.cycle_distance(points, canonical, transforms) - self.config.cycle_gate
+            )
         normal = None
         if normals:
             if self.normal_net is None:
