@@ -33,6 +33,8 @@ from ngif_train.model.skinning_prior import SkinningPrior
 
 POSE_COND_DIM = 3 * (NUM_JOINTS - 1)  # w∘θ without the root
 _NORMAL_EPS = 1e-12
+_GATE_FLOOR = 0.02  # m: the cycle gate's canonical weights need no sharp part boundaries (and a
+# sharp kernel would make the gate jump with float round-off where two parts tie)
 _PRIOR_EPS = 1e-3  # log(w_prior + ε): a joint the prior rules out can still be reached by the residual
 
 
@@ -112,7 +114,7 @@ class NeuralGIF(torch.nn.Module):
         bones folded free space into the canonical body (a ghost)."""
         rest = torch.eye(4, dtype=points.dtype, device=points.device).expand(transforms.shape)
         assert self.prior is not None
-        back = repose(canonical, self.prior(canonical, rest), transforms)
+        back = repose(canonical, self.prior(canonical, rest, floor=_GATE_FLOOR), transforms)
         return torch.sqrt(((back - points) ** 2).sum(-1) + _NORMAL_EPS)
 
     def blend_weights(
@@ -131,11 +133,13 @@ class NeuralGIF(torch.nn.Module):
         weights: torch.Tensor | None = None,
         displacement: bool = True,
         normals: bool = False,
+        gate: bool = True,
     ) -> Query:
         """Batched query: points (B, N, 3), pose (B, 72), betas (B, 10), transl (B, 3), world metres.
 
         `weights` (B, N, 24) replace f_w (ablation a); `displacement=False` skips f_def and
-        f_def-β (training stages before they are switched on); `normals` runs f_norm.
+        f_def-β (training stages before they are switched on); `normals` runs f_norm; `gate=False`
+        leaves out the cycle gate (training fits the networks' own SDF).
         """
         joints, transforms = self.skeleton(pose, betas, transl)
         rest = self.skeleton.joints_rest(betas)
@@ -157,7 +161,7 @@ class NeuralGIF(torch.nn.Module):
         q = canonical if delta is None else canonical + delta
         cond = torch.cat([pose_cond, joint_distances(q, rest)], -1)
         sdf = self.sdf_net(q - origin, cond)[..., 0]
-        if self.config.cycle_gate is not None and self.prior is not None:
+        if gate and self.config.cycle_gate is not None and self.prior is not None:
             sdf = torch.maximum(
                 sdf, self.cycle_distance(points, canonical, transforms) - self.config.cycle_gate
             )

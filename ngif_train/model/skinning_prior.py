@@ -94,8 +94,11 @@ class SkinningPrior(torch.nn.Module):
         squared = (pa2 - 2 * t * pa + t * t * dd).clamp_min(0.0)
         return torch.sqrt(squared + 1e-12) - self.radius
 
-    def forward(self, points: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self, points: torch.Tensor, transforms: torch.Tensor, floor: float | None = None
+    ) -> torch.Tensor:
+        """The prior's weights; `floor` overrides the kernel's width on the body."""
         s = self.surface_distance(points, transforms) + 1e3 * self.absent  # no part: never nearest
         nearest = s.min(-1, keepdim=True).values
-        width = self.config.floor + self.config.spread * nearest.clamp_min(0.0)
+        width = (self.config.floor if floor is None else floor) + self.config.spread * nearest.clamp_min(0.0)
         return torch.softmax(-(s - nearest) / width, -1)

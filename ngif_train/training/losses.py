@@ -48,6 +48,7 @@ def _point_losses(
         weights=batch.nearest_weights if model.skinning is None else None,
         displacement=stage.displacement,
         normals=bool(w.normals),
+        gate=False,
     )
     if w.sdf:
         terms["sdf"] = (q.sdf - batch.sdf).abs().mean()
