@@ -30,7 +30,7 @@ BUNDLED = {"dress": default_model_path(), "tight": default_model_path().with_nam
 NOT_YET = {
     ("dress", "Walk"): "the hem splits between the legs: ghost area 10 %",
     ("dress", "Wave"): "specks around the raised hand: ghost area 7 %",
-    ("dress", "Sit"): "ragged dress over the thighs: ghost area 26 %",
+    ("dress", "Sit"): "ragged dress over the thighs: ghost area 24 %",
     ("tight", "Wave"): "specks around the raised hand: ghost area 2 %",
     ("tight", "Sit"): "small cavities at the hip crease: ghost area 3 %",
 }
