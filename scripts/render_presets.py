@@ -2,32 +2,29 @@
 
     python scripts/render_presets.py MODEL.onnx GARMENT OUT.png [--resolution 256]
 
-Meshes each preset (T-pose, A-pose, Walk, Wave, Sit) with the server's own extraction, builds the
+Meshes each preset (T-pose, A-pose, Walk, Wave, Sit) through the server's own pipeline, builds the
 synthetic subject's scan of the same pose (GARMENT: dress, tight or none) and prints the metrics
 of docs/metrics.md per preset; OUT.png shows truth and model side by side, front and side views.
 """
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
-from ngif_serve.grid import plan_grid
 from ngif_serve.model_file import read_model
-from ngif_serve.pipeline import extract
+from ngif_serve.pipeline import animate
 from ngif_serve.runtime import Body, ModelRuntime
 from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
+from ngif_serve.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import evaluate_meshes
 from ngif_train.synth.motions import PRESET_NAMES, preset_pose
 from ngif_train.synth.scan import body_parts
 from ngif_train.synth.subject import GARMENTS, scan_frame
 from ngif_train.viz.render import render_views
-
-
-def _no_deadline() -> None:
-    """Offline rendering has no deadline."""
 
 
 def main() -> None:
@@ -45,15 +42,17 @@ def main() -> None:
     for name in PRESET_NAMES:
         pose = preset_pose(name)
         served = Body.of(pose.tolist(), [0.0] * 10, [0.0] * 3)
-        plan = plan_grid(runtime.joints(served), info.bounds_margin, args.resolution)
-        surface = extract(
-            plan,
-            lambda q, b=served: runtime.sdf(b, q, _no_deadline),
-            None,
+        served_mesh = animate(
+            runtime,
+            served,
+            args.resolution,
+            "mesh",
+            Deadline(math.inf),
+            StageTimer(),
             BAND_LIPSCHITZ,
             FINE_BAND_LIPSCHITZ,
-        )
-        mesh = trimesh.Trimesh(surface.mesh.vertices, surface.mesh.faces, process=False)
+        ).mesh
+        mesh = trimesh.Trimesh(served_mesh.vertices, served_mesh.faces, process=False)
         truth = scan_frame(body, parts, pose, np.zeros(3), args.garment, seed=0)
         m = evaluate_meshes(mesh, truth)
         print(

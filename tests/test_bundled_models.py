@@ -1,6 +1,6 @@
 """The bundled models mesh the viewer presets whole: no floating fragment, no ghost surface.
 
-Each bundled ONNX model is served as the server does (the one mesher, 256³) on every preset of
+Each bundled ONNX model is served through the server's own pipeline (256³) on every preset of
 the viewer, and its mesh is scored against the synthetic subject's ground-truth scan of that pose
 (docs/metrics.md): the largest component holds ≥ 99 % of the area and ≤ 1 % of the area lies
 farther than 2 cm from the truth. Presets that the bundled models do not mesh that well yet are
@@ -8,6 +8,7 @@ strict expected failures (docs/evaluation.md has their figures): when one starts
 test says so.
 """
 
+import math
 from functools import cache
 
 import numpy as np
@@ -15,11 +16,11 @@ import pytest
 import trimesh
 from viewer_presets import viewer_presets
 
-from ngif_serve.grid import plan_grid
 from ngif_serve.model_file import read_model
-from ngif_serve.pipeline import extract
+from ngif_serve.pipeline import animate
 from ngif_serve.runtime import Body, ModelRuntime
 from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ, default_model_path
+from ngif_serve.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import component_labels, evaluate_meshes
 from ngif_train.synth.scan import body_parts
@@ -43,10 +44,6 @@ CASES = [
 ]
 
 
-def _no_deadline() -> None:
-    """Bundled-model checks run without a deadline."""
-
-
 @cache
 def _runtime(garment: str) -> ModelRuntime:
     path = BUNDLED[garment]
@@ -67,11 +64,10 @@ def test_bundled_model_meshes_the_preset_whole(garment: str, preset: str) -> Non
     runtime = _runtime(garment)
     pose = viewer_presets()[preset]
     served = Body.of(pose.tolist(), [0.0] * 10, [0.0, 0.0, 0.0])
-    plan = plan_grid(runtime.joints(served), runtime.info.bounds_margin, 256)
-    surface = extract(
-        plan, lambda p: runtime.sdf(served, p, _no_deadline), None, BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
-    )
-    mesh = trimesh.Trimesh(surface.mesh.vertices, surface.mesh.faces, process=False)
+    served_mesh = animate(
+        runtime, served, 256, "mesh", Deadline(math.inf), StageTimer(), BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
+    ).mesh
+    mesh = trimesh.Trimesh(served_mesh.vertices, served_mesh.faces, process=False)
     area = np.bincount(component_labels(mesh), weights=mesh.area_faces)
     body, parts = _body()
     truth = scan_frame(body, parts, pose, np.zeros(3), garment, seed=0)
