@@ -18,6 +18,8 @@ _TRANSFORM = 2 * 9 + 2 * 9  # root-frame rotation of p and the un-posing 3×3 pr
 _JOINT_FRAMES = 2 * 9 * NUM_JOINTS  # the point rotated into each joint frame (skinning_parts)
 _POSE = 2 * (NUM_JOINTS - 1) * POSE_COND_DIM  # w∘θ as one product with the block matrix of θ
 _CHAIN = 2 * NUM_JOINTS * NUM_JOINTS  # weights summed down the kinematic chain (pose_chain)
+_PRIOR = 2 * 2 * 3 * NUM_JOINTS  # the skinning prior: (p − a)·d and p·a against the 24 capsules
+_GATE = _PRIOR + _BLEND + 2 * 9  # cycle gate: the prior at p̄, its transform blend, re-posing p̄
 
 
 @dataclass(frozen=True)
@@ -25,7 +27,7 @@ class FlopCount:
     """Per-point FLOPs of each part of a query."""
 
     skinning: int
-    geometry: int  # blending and applying transforms, the weighted pose
+    geometry: int  # blending and applying transforms, the weighted pose, the cycle gate
     displacement: int
     sdf: int
     normals: int
@@ -51,10 +53,11 @@ def _skinning(config: ModelConfig) -> int:
         net = part_skinning_flops(config.skinning)
     else:
         net = _net(config.skinning, NUM_JOINTS, NUM_JOINTS)
-    if config.skinning is None or config.skinning_prior is None:
-        return net
-    # The prior: (p − a)·d and p·a against the 24 posed capsules (two 3 × 24 products).
-    return net + 2 * 2 * 3 * NUM_JOINTS
+    return net + (_PRIOR if _has_prior(config) else 0)
+
+
+def _has_prior(config: ModelConfig) -> bool:
+    return config.skinning is not None and config.skinning_prior is not None
 
 
 def count_flops(config: ModelConfig) -> FlopCount:
@@ -67,6 +70,7 @@ def count_flops(config: ModelConfig) -> FlopCount:
         + _TRANSFORM
         + _POSE
         + (_CHAIN if config.pose_chain else 0)
+        + (_GATE if _has_prior(config) and config.cycle_gate is not None else 0)
         + (_JOINT_FRAMES if frames else 0),
         displacement=_net(config.displacement, cond, 3) + _net(config.shape_displacement, NUM_BETAS, 3),
         sdf=_net(config.sdf, cond, 1),

@@ -10,7 +10,8 @@ so on the body it follows the part it lies on, where two capsules overlap (at a 
 them, and away from the body the kernel widens: free space between two legs blends both legs and a
 point far from every limb keeps the weights of the part nearest to it in *this* pose. f_w then only
 learns a bounded residual (`ngif_train.model.neural_gif`): in a pose it never saw the mapping stays
-the body's, and un-posed free space cannot land inside another canonical body part. Joints that
+the body's. Where the kernel blends two differently posed bones (behind a bent knee) it can still
+fold free space into the canonical body; the cycle gate (`NeuralGIF.cycle_distance`) removes that. Joints that
 skin (almost) no vertex get no capsule and a prior weight of 0. Per point this is two 3 × 24
 matrix products and a few (N, 24) elementwise operations, and it traces to standard ONNX.
 """
