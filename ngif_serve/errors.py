@@ -7,12 +7,14 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from pydantic import ValidationError
 from starlette.exceptions import HTTPException
+from starlette.requests import ClientDisconnect
 
 log = logging.getLogger("ngif_serve")
 MAX_DETAILS = 20
+CLIENT_CLOSED = 499  # nginx's "client closed request": logged and counted, never a 5xx
 
 
 class ApiError(Exception):
@@ -78,6 +80,12 @@ async def _http_error(_: Request, exc: Exception) -> JSONResponse:
     return error_response(ApiError(exc.status_code, code, str(exc.detail), headers=dict(exc.headers or {})))
 
 
+async def _client_closed(_: Request, exc: Exception) -> Response:
+    """The client went away before its body was read: no one to answer, and not a server fault."""
+    assert isinstance(exc, ClientDisconnect)
+    return Response(status_code=CLIENT_CLOSED)
+
+
 async def _unexpected(_: Request, exc: Exception) -> JSONResponse:
     log.exception("unhandled error: %s", type(exc).__name__)
     return error_response(ApiError(500, "internal", "internal server error"))
@@ -88,4 +96,5 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(ApiError, _api_error)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(HTTPException, _http_error)
+    app.add_exception_handler(ClientDisconnect, _client_closed)
     app.add_exception_handler(Exception, _unexpected)

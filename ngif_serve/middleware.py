@@ -11,7 +11,7 @@ from starlette.datastructures import Headers, MutableHeaders
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from ngif_serve.logs import request_id
-from ngif_serve.metrics import Metrics
+from ngif_serve.metrics import UNMATCHED_ROUTE, Metrics
 
 log = logging.getLogger("ngif_serve.access")
 _VALID_ID = re.compile(r"[A-Za-z0-9._-]{1,64}")
@@ -45,7 +45,7 @@ class RequestContextMiddleware:
             await self.app(scope, receive, send_with_id)
         finally:
             seconds = time.perf_counter() - start
-            route = getattr(scope.get("route"), "path", "unmatched")
+            route = getattr(scope.get("route"), "path", UNMATCHED_ROUTE)  # a template, never the URL
             self.metrics.observe_request(route, scope["method"], status, seconds)
             fields = {
                 "method": scope["method"],

@@ -1,0 +1,66 @@
+"""Hostile or careless clients: bodies cut short, made-up methods."""
+
+from __future__ import annotations
+
+import re
+import socket
+import time
+
+from serve_helpers import HOST, ServerProcess, call
+
+from ngif_serve.metrics import KNOWN_METHODS
+
+
+def send_raw(port: int, data: bytes, read: bool = True) -> bytes:
+    """Send ``data`` on a fresh connection; return what comes back until the server closes (or not)."""
+    with socket.create_connection((HOST, port), timeout=10) as s:
+        s.sendall(data)
+        if not read:
+            return b""
+        chunks = []
+        while chunk := s.recv(65536):
+            chunks.append(chunk)
+        return b"".join(chunks)
+
+
+def request_records(server: ServerProcess, rid: str, seconds: float = 10) -> list[dict]:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        mine = [r for r in server.log_records() if r["request_id"] == rid and "status" in r]
+        if mine:
+            return mine
+        time.sleep(0.05)
+    raise TimeoutError(f"no access line for {rid}")
+
+
+def test_client_gone_mid_body_is_a_client_close_not_a_500(server: ServerProcess) -> None:
+    errors_before = sum(r["level"] == "ERROR" for r in server.log_records())
+    head = (
+        b"POST /animate HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+        b"Content-Length: 1000\r\nX-Request-ID: gone-mid-body\r\n\r\n"
+    )
+    send_raw(server.port, head + b'{"pose": [0.0, 0.0,', read=False)
+    (line,) = request_records(server, "gone-mid-body")
+    assert line["status"] == 499 and line["path"] == "/animate"
+    records = server.log_records()
+    assert sum(r["level"] == "ERROR" for r in records) == errors_before
+    assert not any("exc" in r or "Traceback" in r["msg"] for r in records)
+    text = call(server.port, "GET", "/metrics").body.decode()
+    assert not re.search(r'ngif_requests_total\{method="POST",route="/animate",status="5\d\d"', text)
+    assert re.search(r'ngif_requests_total\{method="POST",route="/animate",status="499"\} [1-9]', text)
+
+
+def test_metrics_label_only_known_methods_and_routes(server: ServerProcess) -> None:
+    for i in range(40):
+        for path in (b"/animate", b"/made-up-%d" % i, b"/static/made-up-%d" % i):
+            head = b"XMETHOD%d %s HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n" % (i, path)
+            reply = send_raw(server.port, head)
+            assert reply.startswith((b"HTTP/1.1 404", b"HTTP/1.1 405")), reply[:200]
+        assert call(server.port, "GET", f"/made-up-{i}").status == 404
+    text = call(server.port, "GET", "/metrics").body.decode()
+    methods = set(re.findall(r'^ngif_requests_total\{method="([^"]*)"', text, re.M))
+    routes = set(re.findall(r'^ngif_request\w*\{[^}]*route="([^"]*)"', text, re.M))
+    assert "other" in methods and methods <= {*KNOWN_METHODS, "other"}
+    known = {"/animate", "/", "/static", "/metrics", "/openapi.json", "/v2/models/{name}"}
+    assert "unmatched" in routes and routes <= {*known, "/v2/health/live", "/v2/health/ready", "unmatched"}
+    assert len(text.encode()) < 100_000
