@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import re
 from typing import Any
 
 from fastapi import APIRouter, Request, Response
@@ -14,6 +16,23 @@ from ngif_serve.state import ServerState
 
 router = APIRouter()
 MODEL_NAME = "ngif"
+_PATH = re.compile(r"\S*[/\\]\S*")  # a separator and no spaces: a file or folder path
+
+
+def _public(value: Any) -> Any:
+    """``value`` with each path cut to its last name (JSON text parsed first): no server layout leaks."""
+    if isinstance(value, dict):
+        return {k: _public(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_public(v) for v in value]
+    if isinstance(value, str) and value[:1] in ("{", "["):
+        try:
+            return _public(json.loads(value))
+        except ValueError:
+            return value
+    if isinstance(value, str) and _PATH.fullmatch(value):
+        return re.split(r"[/\\]", value.rstrip("/\\"))[-1]
+    return value
 
 
 def _tensors(spec: dict[str, list]) -> list[dict[str, Any]]:
@@ -45,10 +64,10 @@ async def ready(request: Request) -> JSONResponse:
     responses={404: {"description": "Unknown model."}, 503: {"description": "Not loaded."}},
 )
 async def model_metadata(name: str, request: Request) -> dict[str, Any]:
-    """Model metadata: tensors, version and the ``ngif.*`` properties of the ONNX file."""
+    """Model metadata: tensors, version and the ``ngif.*`` properties of the ONNX file (names, no paths)."""
     state: ServerState = request.app.state.ngif
     if name != MODEL_NAME:
-        raise ApiError(404, "not_found", f"no model named {name!r} (this server serves {MODEL_NAME!r})")
+        raise ApiError(404, "not_found", f"unknown model name (this server serves {MODEL_NAME!r})")
     if state.runtime is None:
         raise ApiError(
             503, "not_ready", state.reason(), headers={"Retry-After": str(state.settings.retry_after_s)}
@@ -60,7 +79,11 @@ async def model_metadata(name: str, request: Request) -> dict[str, Any]:
         "platform": "onnxruntime_onnx",
         "inputs": _tensors(INPUTS),
         "outputs": _tensors(OUTPUTS),
-        "parameters": {"file": info.path, "file_sha256": info.file_sha256, "metadata": info.metadata},
+        "parameters": {
+            "file": _public(info.path),
+            "file_sha256": info.file_sha256,
+            "metadata": _public(info.metadata),
+        },
     }
 
 

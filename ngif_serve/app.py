@@ -10,7 +10,6 @@ from pathlib import Path
 
 from fastapi import FastAPI
 from fastapi.responses import FileResponse
-from fastapi.staticfiles import StaticFiles
 
 from ngif_serve import __version__
 from ngif_serve.api_animate import router as animate_router
@@ -19,6 +18,7 @@ from ngif_serve.errors import install_error_handlers
 from ngif_serve.middleware import RequestContextMiddleware
 from ngif_serve.settings import Settings
 from ngif_serve.state import ServerState
+from ngif_serve.static_files import ViewerFiles
 
 STATIC_DIR = Path(str(files("ngif_serve") / "static"))
 
@@ -50,7 +50,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(RequestContextMiddleware, metrics=state.metrics)
     app.include_router(animate_router)
     app.include_router(ops_router)
-    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    app.mount("/static", ViewerFiles(directory=STATIC_DIR), name="static")
 
     @app.get("/", include_in_schema=False)
     async def viewer() -> FileResponse:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 from ngif_serve.admission import Admission
 from ngif_serve.metrics import Metrics
@@ -53,15 +54,16 @@ class ServerState:
                 self.settings.fine_band_lipschitz,
             )
         except ModelError as exc:
-            self._fail(str(exc))
+            self._fail(path, str(exc))
             return
         except Exception as exc:  # onnxruntime load errors, a warm-up that fails, ...
-            self._fail(f"{path}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+            self._fail(path, f"{path}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
             return
         self.runtime = runtime
         self.metrics.ready.set(1)
         log.info("model ready", extra={"fields": {"model": str(path), "version": info.version}})
 
-    def _fail(self, reason: str) -> None:
-        self.not_ready_reason = f"model not loaded: {reason}"
-        log.error("%s (serving live, not ready)", self.not_ready_reason)
+    def _fail(self, path: Path, reason: str) -> None:
+        """Log ``reason`` in full; clients see it with the model's file name instead of its path."""
+        log.error("model not loaded: %s (serving live, not ready)", reason)
+        self.not_ready_reason = f"model not loaded: {reason.replace(str(path), path.name)}"

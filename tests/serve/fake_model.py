@@ -242,6 +242,8 @@ def build_fake_model(
         "ngif.joint_names": json.dumps(JOINT_NAMES),
         "ngif.canonical_bounds": json.dumps([(rest.min(0) - 0.15).tolist(), (rest.max(0) + 0.15).tolist()]),
         "ngif.bounds_margin": str(BOUNDS_MARGIN_M),
+        # as real exports record it: the training data by absolute path (the server names it only)
+        "ngif.provenance": json.dumps({"data": "/home/trainer/runs/fake-data", "subject": "fake"}),
     }
     helper.set_model_props(model, meta)
     onnx.checker.check_model(model, full_check=True)

@@ -1,14 +1,17 @@
-"""Hostile or careless clients: bodies cut short, made-up methods."""
+"""Hostile or careless clients: bodies cut short, made-up methods, probing for paths and files."""
 
 from __future__ import annotations
 
 import re
 import socket
 import time
+from pathlib import Path
 
+import pytest
 from serve_helpers import HOST, ServerProcess, call
 
 from ngif_serve.metrics import KNOWN_METHODS
+from ngif_serve.static_files import is_viewer_file
 
 
 def send_raw(port: int, data: bytes, read: bool = True) -> bytes:
@@ -64,3 +67,50 @@ def test_metrics_label_only_known_methods_and_routes(server: ServerProcess) -> N
     known = {"/animate", "/", "/static", "/metrics", "/openapi.json", "/v2/models/{name}"}
     assert "unmatched" in routes and routes <= {*known, "/v2/health/live", "/v2/health/ready", "unmatched"}
     assert len(text.encode()) < 100_000
+
+
+def test_model_metadata_names_no_paths(server: ServerProcess, fake_model: Path) -> None:
+    reply = call(server.port, "GET", "/v2/models/ngif")
+    params = reply.json()["parameters"]
+    assert params["file"] == fake_model.name
+    assert params["metadata"]["ngif.provenance"]["data"] == "fake-data"
+    assert params["metadata"]["ngif.provenance"]["subject"] == "fake"
+    assert str(fake_model.parent).encode() not in reply.body
+    assert b"/home/" not in reply.body and b"C:\\\\" not in reply.body
+
+
+def test_unknown_model_name_is_not_echoed(server: ServerProcess) -> None:
+    reply = call(server.port, "GET", "/v2/models/zz-probe-%3Cscript%3E")
+    assert reply.status == 404 and reply.json()["error"]["code"] == "not_found"
+    assert b"zz-probe" not in reply.body and b"script" not in reply.body
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        "/static/.gitignore",
+        "/static/package.json",
+        "/static/package-lock.json",
+        "/static/vendor.sh",
+        "/static/",
+        "/static/vendor/",
+        "/static/node_modules/three/package.json",
+        "/static/%2e%2e/app.py",
+        "/static/..%2fapp.py",
+    ],
+)
+def test_static_serves_only_the_viewer_files(server: ServerProcess, path: str) -> None:
+    reply = call(server.port, "GET", path)
+    assert reply.status == 404 and reply.json()["error"]["code"] == "not_found"
+
+
+def test_viewer_files_are_still_served(server: ServerProcess) -> None:
+    for name in ("viewer.js", "viewer.css", "index.html"):
+        assert call(server.port, "GET", f"/static/{name}").status == 200
+
+
+def test_viewer_allow_list() -> None:
+    assert is_viewer_file("viewer.js") and is_viewer_file("vendor/three/build/three.module.js")
+    assert is_viewer_file("vendor/three/examples/jsm/loaders/GLTFLoader.js")
+    for path in ("vendor.sh", ".gitignore", "vendor/three/LICENSE", "../app.py", "vendor/../../x.js", "."):
+        assert not is_viewer_file(path), path

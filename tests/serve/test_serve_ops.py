@@ -53,6 +53,7 @@ def test_broken_model_is_live_not_ready_with_one_clear_log_line(kind: str, tmp_p
         assert call(srv.port, "GET", "/v2/health/live").status == 200
         ready = call(srv.port, "GET", "/v2/health/ready").json()
         assert ready["ready"] is False and reason in ready["reason"]
+        assert model.name in ready["reason"] and str(tmp_path) not in ready["reason"]  # no paths
         errors = [r for r in srv.log_records() if r["level"] == "ERROR"]
         assert len(errors) == 1 and reason in errors[0]["msg"] and str(model) in errors[0]["msg"]
         assert "ngif_model_ready 0.0" in call(srv.port, "GET", "/metrics").body.decode()
