@@ -3,18 +3,31 @@
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 from dataclasses import fields
-from typing import Any
+from typing import Any, NoReturn
 
 from ngif_serve import __version__
 from ngif_serve.settings import Settings
 
 
-def _bounded(kind: type, minimum: float | None) -> Any:
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line on stderr, ``ngif-serve: error: …``, and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _bounded(kind: type, minimum: float | None, maximum: float | None) -> Any:
     def parse(text: str) -> Any:
         value = kind(text)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
         if minimum is not None and value < minimum:
             raise argparse.ArgumentTypeError(f"must be ≥ {minimum:g}, got {text}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"must be ≤ {maximum:g}, got {text}")
         return value
 
     parse.__name__ = kind.__name__  # argparse names the type in its error messages
@@ -22,7 +35,7 @@ def _bounded(kind: type, minimum: float | None) -> Any:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="ngif-serve",
         description="Serve an ngif ONNX model: POST /animate (JSON pose → GLB), a viewer at /, "
         "health at /v2/health/{live,ready}, metadata at /v2/models/ngif, Prometheus at /metrics.",
@@ -31,9 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
     for f in fields(Settings):
         meta = dict(f.metadata)
         kind = meta.pop("type", type(f.default))
-        minimum = meta.pop("minimum")
+        bounds = meta.pop("minimum"), meta.pop("maximum")
         parser.add_argument(
-            "--" + f.name.replace("_", "-"), type=_bounded(kind, minimum), default=f.default, **meta
+            "--" + f.name.replace("_", "-"), type=_bounded(kind, *bounds), default=f.default, **meta
         )
     parser.add_argument("--version", action="version", version=f"ngif-serve {__version__}")
     return parser
@@ -41,7 +54,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     settings = Settings(**vars(build_parser().parse_args(argv)))
-    from ngif_serve.server import serve  # imports uvicorn and onnxruntime: not needed for --help
+    from ngif_serve.server import BindError, serve  # imports uvicorn and onnxruntime: not for --help
 
-    serve(settings)
+    try:
+        serve(settings)
+    except BindError as exc:
+        print(f"ngif-serve: error: {exc}", file=sys.stderr)
+        return 2
     return 0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+import socket
 from types import FrameType
 
 import uvicorn
@@ -10,6 +12,8 @@ from ngif_serve.app import create_app
 from ngif_serve.logs import log_config
 from ngif_serve.settings import Settings
 from ngif_serve.state import ServerState
+
+log = logging.getLogger("ngif_serve")
 
 
 class _DrainingServer(uvicorn.Server):
@@ -24,8 +28,36 @@ class _DrainingServer(uvicorn.Server):
         super().handle_exit(sig, frame)
 
 
+class BindError(Exception):
+    """The server cannot listen on the address it was given."""
+
+
+def listen(host: str, port: int) -> list[socket.socket]:
+    """Sockets bound to every address of ``host`` (as asyncio's ``create_server`` binds them)."""
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except (OSError, UnicodeError) as exc:
+        raise BindError(f"--host {host}: {getattr(exc, 'strerror', None) or exc}") from None
+    sockets: list[socket.socket] = []
+    try:
+        for family, kind, proto, _, address in infos:
+            sock = socket.socket(family, kind, proto)
+            sockets.append(sock)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            if family == socket.AF_INET6:
+                sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 1)
+            sock.bind(address)
+    except OSError as exc:
+        for sock in sockets:
+            sock.close()
+        raise BindError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+    return sockets
+
+
 def serve(settings: Settings) -> None:
-    """Serve until a signal; in-flight requests get ``settings.graceful_timeout_s`` to finish."""
+    """Serve until a signal; in-flight requests get ``settings.graceful_timeout_s`` to finish.
+    ``BindError`` before anything starts when the address cannot be had."""
+    sockets = listen(settings.host, settings.port)
     app = create_app(settings)
     config = uvicorn.Config(
         app,
@@ -36,4 +68,7 @@ def serve(settings: Settings) -> None:
         timeout_graceful_shutdown=int(settings.graceful_timeout_s),
         server_header=False,
     )
-    _DrainingServer(config, app.state.ngif).run()
+    for sock in sockets:
+        host, port = sock.getsockname()[:2]
+        log.info("listening on http://%s:%d", f"[{host}]" if ":" in host else host, port)
+    _DrainingServer(config, app.state.ngif).run(sockets=sockets)

@@ -9,6 +9,7 @@ from typing import Any
 
 from ngif_serve.cores import available_cores
 from ngif_serve.extraction import STEEP_SLOPE
+from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
 
 # The narrow band's gradient bounds (ngif_serve.extraction), also what ngif-eval meshes with.
 BAND_LIPSCHITZ = 2.0
@@ -20,9 +21,11 @@ def default_model_path() -> Path:
     return Path(str(files("ngif_serve") / "models" / "default.onnx"))
 
 
-def _flag(help_text: str, minimum: float | None = None, **argparse_kw: Any) -> dict[str, Any]:
-    """Field metadata for the CLI: help text, lower bound, other ``add_argument`` keywords."""
-    return {"help": help_text, "minimum": minimum, **argparse_kw}
+def _flag(
+    help_text: str, minimum: float | None = None, maximum: float | None = None, **argparse_kw: Any
+) -> dict[str, Any]:
+    """Field metadata for the CLI: help text, bounds, other ``add_argument`` keywords."""
+    return {"help": help_text, "minimum": minimum, "maximum": maximum, **argparse_kw}
 
 
 @dataclass(frozen=True)
@@ -33,7 +36,7 @@ class Settings:
         default=None, metadata=_flag("ONNX model file (default: the bundled models/default.onnx)", type=Path)
     )
     host: str = field(default="127.0.0.1", metadata=_flag("address to bind (0.0.0.0 in a container)"))
-    port: int = field(default=8000, metadata=_flag("TCP port", 0))
+    port: int = field(default=8000, metadata=_flag("TCP port (0: any free port)", 0, 65535))
     max_inflight: int = field(default=1, metadata=_flag("requests computed at once", 1))
     max_queue: int = field(
         default=8, metadata=_flag("requests waiting for a slot beyond those; more get 503", 0)
@@ -43,7 +46,9 @@ class Settings:
     )
     retry_after_s: int = field(default=2, metadata=_flag("Retry-After (seconds) sent with 503", 0))
     max_body_bytes: int = field(default=16384, metadata=_flag("request body limit; larger bodies get 413", 1))
-    max_resolution: int = field(default=256, metadata=_flag("cap on a request's 'resolution'", 32))
+    max_resolution: int = field(
+        default=256, metadata=_flag("cap on a request's 'resolution'", MIN_RESOLUTION, MAX_RESOLUTION)
+    )
     threads: int = field(
         default=available_cores(),
         metadata=_flag("network calls side by side, one core each; default: usable cores (cgroup quota)", 1),
@@ -67,7 +72,8 @@ class Settings:
         ),
     )
     warmup_resolution: int = field(
-        default=32, metadata=_flag("resolution of the warm-up mesh run before ready", 32)
+        default=32,
+        metadata=_flag("resolution of the warm-up mesh run before ready", MIN_RESOLUTION, MAX_RESOLUTION),
     )
     graceful_timeout_s: float = field(
         default=30.0, metadata=_flag("on SIGTERM, time left for in-flight requests", 0)

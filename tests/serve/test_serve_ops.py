@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import subprocess
 import sys
 from dataclasses import fields
@@ -10,7 +11,7 @@ from pathlib import Path
 import onnx
 import pytest
 from fake_model import build_fake_model
-from serve_helpers import REPO, ServerProcess, call
+from serve_helpers import HOST, REPO, ServerProcess, call
 
 from ngif_serve.settings import Settings
 
@@ -73,6 +74,47 @@ def test_help_lists_every_setting() -> None:
     for field in fields(Settings):
         assert "--" + field.name.replace("_", "-") in out
     assert "ngif-serve" in out
+
+
+def _serve_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "ngif_serve", *args], cwd=REPO, capture_output=True, text=True, timeout=60
+    )
+
+
+def _assert_one_line_exit_2(out: subprocess.CompletedProcess, *words: str) -> None:
+    lines = out.stderr.splitlines()
+    assert out.returncode == 2 and len(lines) == 1, out.stderr
+    assert lines[0].startswith("ngif-serve: error: ") and all(w in lines[0] for w in words), lines[0]
+
+
+BAD_FLAGS = {
+    "port_too_high": (["--port", "99999"], "--port"),
+    "port_negative": (["--port", "-1"], "--port"),
+    "port_text": (["--port", "http"], "--port"),
+    "threads_zero": (["--threads", "0"], "--threads"),
+    "deadline_nan": (["--deadline-s", "nan"], "--deadline-s"),
+    "deadline_inf": (["--deadline-s", "inf"], "--deadline-s"),
+    "resolution_above_schema": (["--max-resolution", "4096"], "--max-resolution"),
+    "log_level": (["--log-level", "loud"], "--log-level"),
+    "unknown_flag": (["--colour", "red"], "--colour"),
+    "host_not_local": (["--host", "192.0.2.1"], "192.0.2.1"),
+    "host_malformed": (["--host", "1.2.3.4.5"], "1.2.3.4.5"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FLAGS))
+def test_bad_flag_is_one_line_and_exit_2(case: str) -> None:
+    args, word = BAD_FLAGS[case]
+    _assert_one_line_exit_2(_serve_cli(*args), word)
+
+
+def test_port_in_use_is_one_line_and_exit_2() -> None:
+    with socket.socket() as taken:
+        taken.bind((HOST, 0))
+        taken.listen()
+        port = str(taken.getsockname()[1])
+        _assert_one_line_exit_2(_serve_cli("--host", HOST, "--port", port), port, "in use")
 
 
 def test_imports_without_torch_or_ngif_train(fake_model: Path) -> None:
