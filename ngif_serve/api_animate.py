@@ -6,6 +6,7 @@ import asyncio
 import contextvars
 import time
 from functools import partial
+from typing import Any
 
 from fastapi import APIRouter, Request, Response
 from pydantic import ValidationError
@@ -16,14 +17,13 @@ from ngif_serve.glb import MEDIA_TYPE
 from ngif_serve.meshing import EmptySurfaceError
 from ngif_serve.pipeline import Animation, animate
 from ngif_serve.runtime import Body
-from ngif_serve.schemas import AnimateRequest
+from ngif_serve.schemas import AnimateRequest, request_schema
 from ngif_serve.state import ServerState
 from ngif_serve.timing import Deadline, DeadlineExceededError, StageTimer
 
-router = APIRouter()
-
 _ERRORS = {
-    400: "Body is not JSON.",
+    400: "Body is not JSON (`invalid_json`). A request that is not HTTP/1.1 (a malformed request line "
+    "or header) never reaches the app: the HTTP layer answers 400 in text/plain.",
     413: "Body larger than --max-body-bytes.",
     422: "Invalid values (code `invalid_request`), resolution above the cap (`resolution_too_high`), "
     "or no surface for this pose (`empty_surface`).",
@@ -33,19 +33,22 @@ _ERRORS = {
 _ERROR_SCHEMA = {
     "application/json": {"schema": {"type": "object", "properties": {"error": {"type": "object"}}}}
 }
-_OPENAPI = {
-    "requestBody": {
-        "required": True,
-        "content": {"application/json": {"schema": AnimateRequest.model_json_schema()}},
-    },
-    "responses": {
-        "200": {
-            "description": "The posed mesh.",
-            "content": {MEDIA_TYPE: {"schema": {"type": "string", "format": "binary"}}},
+
+
+def _openapi(max_resolution: int) -> dict[str, Any]:
+    return {
+        "requestBody": {
+            "required": True,
+            "content": {"application/json": {"schema": request_schema(max_resolution)}},
         },
-        **{str(code): {"description": text, "content": _ERROR_SCHEMA} for code, text in _ERRORS.items()},
-    },
-}
+        "responses": {
+            "200": {
+                "description": "The posed mesh.",
+                "content": {MEDIA_TYPE: {"schema": {"type": "string", "format": "binary"}}},
+            },
+            **{str(code): {"description": t, "content": _ERROR_SCHEMA} for code, t in _ERRORS.items()},
+        },
+    }
 
 
 async def _read_body(request: Request, limit: int) -> bytes:
@@ -66,6 +69,7 @@ def _parse(body: bytes, max_resolution: int) -> AnimateRequest:
         req = AnimateRequest.model_validate_json(body)
     except ValidationError as exc:
         raise invalid_body(exc) from None
+    req = req.capped(max_resolution)
     if req.resolution > max_resolution:
         detail = [
             {
@@ -108,7 +112,6 @@ async def _run(state: ServerState, req: AnimateRequest, deadline: Deadline, time
     return await asyncio.get_running_loop().run_in_executor(state.executor, context.run, work)
 
 
-@router.post("/animate", openapi_extra=_OPENAPI, response_class=Response)
 async def animate_endpoint(request: Request) -> Response:
     """Animate the model for a pose and return the mesh as GLB."""
     state: ServerState = request.app.state.ngif
@@ -133,3 +136,16 @@ async def animate_endpoint(request: Request) -> Response:
     timer.add("total", time.perf_counter() - start)
     state.metrics.observe_animation(timer.seconds, result.grid_queries, result.normal_queries)
     return Response(result.glb, media_type=MEDIA_TYPE, headers=_headers(result, timer))
+
+
+def animate_router(max_resolution: int) -> APIRouter:
+    """``POST /animate``, described with the resolution cap of this server."""
+    router = APIRouter()
+    router.add_api_route(
+        "/animate",
+        animate_endpoint,
+        methods=["POST"],
+        openapi_extra=_openapi(max_resolution),
+        response_class=Response,
+    )
+    return router

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter, WithJsonSchema
 
@@ -11,6 +11,7 @@ POSE_LIMIT = 2 * math.pi  # radians per axis-angle component
 BETA_LIMIT = 5.0
 TRANSL_LIMIT = 10.0  # metres
 MIN_RESOLUTION, MAX_RESOLUTION = 32, 512  # the server's --max-resolution caps further (default 256)
+DEFAULT_RESOLUTION = 256  # or the server's cap when that is lower
 
 
 def _finite(limit: float) -> object:
@@ -23,6 +24,16 @@ Metre = Annotated[float, _finite(TRANSL_LIMIT)]
 FlatPose = Annotated[list[Angle], Field(min_length=72, max_length=72)]
 JointPose = Annotated[
     list[Annotated[list[Angle], Field(min_length=3, max_length=3)]], Field(min_length=24, max_length=24)
+]
+
+
+def _integral(value: object) -> object:
+    """64.0 → 64 (JSON Schema's ``integer`` includes it); anything else is left to the strict check."""
+    return int(value) if isinstance(value, float) and value.is_integer() else value
+
+
+Resolution = Annotated[
+    int, BeforeValidator(_integral), Field(strict=True, ge=MIN_RESOLUTION, le=MAX_RESOLUTION)
 ]
 
 
@@ -56,15 +67,30 @@ class AnimateRequest(BaseModel):
     transl: Annotated[list[Metre], Field(min_length=3, max_length=3)] = Field(
         default_factory=lambda: [0.0, 0.0, 0.0], description="Root translation in metres, each in [-10, 10]."
     )
-    resolution: Annotated[int, Field(strict=True, ge=MIN_RESOLUTION, le=MAX_RESOLUTION)] = Field(
-        default=256,
-        description="Grid cells along the longest side of the body's box (server cap: --max-resolution).",
+    resolution: Resolution = Field(
+        default=DEFAULT_RESOLUTION,
+        description="Grid cells along the longest side of the body's box (an integer; 64.0 counts as 64).",
     )
     normals: Literal["network", "mesh"] = Field(
         default="network",
         description="'network': the model's normal output; 'mesh': area-weighted face normals.",
     )
 
+    def capped(self, max_resolution: int) -> AnimateRequest:
+        """This request with the default resolution lowered to ``max_resolution`` when above it."""
+        if "resolution" in self.model_fields_set or self.resolution <= max_resolution:
+            return self
+        return self.model_copy(update={"resolution": max_resolution})
+
     def padded_betas(self) -> list[float]:
         """The betas zero-padded to 10."""
         return list(self.betas) + [0.0] * (10 - len(self.betas))
+
+
+def request_schema(max_resolution: int) -> dict[str, Any]:
+    """The request's JSON Schema with this server's resolution cap (and the default it implies)."""
+    schema = AnimateRequest.model_json_schema()
+    resolution = schema["properties"]["resolution"]
+    resolution["maximum"] = max_resolution
+    resolution["default"] = min(DEFAULT_RESOLUTION, max_resolution)
+    return schema

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import io
+import json
 import re
+import struct
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -119,3 +121,31 @@ def test_openapi_documents_the_body(server: ServerProcess) -> None:
     schema = op["requestBody"]["content"]["application/json"]["schema"]
     assert schema["additionalProperties"] is False and "pose" in schema["required"]
     assert {"200", "400", "413", "422", "503", "504"} <= set(op["responses"])
+    assert "text/plain" in op["responses"]["400"]["description"]  # the HTTP layer's own 400
+
+
+def _resolution_schema(port: int) -> dict:
+    spec = call(port, "GET", "/openapi.json").json()
+    body = spec["paths"]["/animate"]["post"]["requestBody"]["content"]["application/json"]["schema"]
+    return body["properties"]["resolution"]
+
+
+def _glb_extras(glb: bytes) -> dict:
+    (length,) = struct.unpack_from("<I", glb, 12)
+    return json.loads(glb[20 : 20 + length])["asset"]["extras"]
+
+
+def test_openapi_publishes_the_resolution_cap_in_force(
+    server: ServerProcess, fake_model: Path, tmp_path: Path
+) -> None:
+    default = _resolution_schema(server.port)
+    assert default["type"] == "integer" and default["maximum"] == 256 and default["default"] == 256
+    srv = ServerProcess(tmp_path, "--model", str(fake_model), "--max-resolution", "96")
+    try:
+        capped = _resolution_schema(srv.port)
+        assert capped["maximum"] == 96 and capped["default"] == 96
+        reply = animate(srv.port, POSES["walk"])  # the default resolution is the lower cap
+        assert reply.status == 200 and _glb_extras(reply.body)["resolution"] == 96
+        assert animate(srv.port, POSES["walk"], resolution=128).status == 422
+    finally:
+        srv.stop()

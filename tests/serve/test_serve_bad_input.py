@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import http.client
 import json
+import socket
 
 import pytest
 from fake_model import POSES
@@ -42,7 +43,9 @@ UNPROCESSABLE = {
     "unknown_key": json.dumps({"pose": ZERO, "colour": "red"}).encode(),
     "resolution_low": json.dumps({"pose": ZERO, "resolution": 8}).encode(),
     "resolution_huge": json.dumps({"pose": ZERO, "resolution": 10**9}).encode(),
-    "resolution_float": json.dumps({"pose": ZERO, "resolution": 128.0}).encode(),
+    "resolution_fraction": json.dumps({"pose": ZERO, "resolution": 128.5}).encode(),
+    "resolution_float_low": json.dumps({"pose": ZERO, "resolution": 16.0}).encode(),
+    "resolution_float_overflow": b'{"pose": ' + json.dumps(ZERO).encode() + b', "resolution": 1e999}',
     "resolution_string": json.dumps({"pose": ZERO, "resolution": "128"}).encode(),
     "resolution_bool": json.dumps({"pose": ZERO, "resolution": True}).encode(),
     "normals_unknown": json.dumps({"pose": ZERO, "normals": "magic"}).encode(),
@@ -86,6 +89,24 @@ def test_unparsable_is_400(server: ServerProcess, case: str) -> None:
 def test_resolution_above_server_cap(server: ServerProcess) -> None:
     reply = post(server, json.dumps({"pose": ZERO, "resolution": 300}).encode())
     assert_error(reply, 422, "resolution_too_high")
+
+
+def test_integral_float_resolution_is_an_integer(server: ServerProcess) -> None:
+    """JSON Schema's ``integer`` includes 64.0, so the server takes it as 64."""
+    reply = post(server, json.dumps({"pose": ZERO, "resolution": 64.0}).encode())
+    assert reply.status == 200 and reply.headers["content-type"] == "model/gltf-binary"
+    as_int = post(server, json.dumps({"pose": ZERO, "resolution": 64}).encode())
+    assert reply.body == as_int.body
+    above = post(server, json.dumps({"pose": ZERO, "resolution": 300.0}).encode())
+    assert_error(above, 422, "resolution_too_high")
+
+
+def test_malformed_http_is_the_documented_plain_400(server: ServerProcess) -> None:
+    """Requests that are not HTTP/1.1 never reach the app: the HTTP layer answers a text/plain 400."""
+    with socket.create_connection((HOST, server.port), timeout=10) as s:
+        s.sendall(b"POST /animate HTTP/1.1\r\nHost: x\r\nBad Header\r\n\r\n")
+        head = s.recv(4096).split(b"\r\n\r\n")[0].decode().lower()
+    assert head.startswith("http/1.1 400") and "content-type: text/plain" in head
 
 
 def test_error_details_point_at_the_value(server: ServerProcess) -> None:
