@@ -10,7 +10,7 @@ import torch
 
 from ngif_export.graph import INPUTS, ServingGraph
 from ngif_export.metadata import graph_metadata, set_metadata
-from ngif_train.atomic import atomic_path
+from ngif_train.atomic import atomic_path, remove_stale_temporaries_of
 from ngif_train.model.checkpoint import Checkpoint
 
 DEFAULT_OPSET = 17
@@ -49,7 +49,9 @@ def export_graph(
     check: Callable[[Path], None] | None = None,
 ) -> ExportResult:
     """Write the graph of `checkpoint` to `out` atomically: onnx.checker (full) and then `check`
-    (called with the finished temporary file) must pass before the file takes its final name."""
+    (called with the finished temporary file) must pass before the file takes its final name.
+    Temporaries of `out` that a killed export left are removed first."""
+    remove_stale_temporaries_of(out)
     graph = ServingGraph(checkpoint.model.float().eval(), normals=normals)
     betas = torch.tensor(checkpoint.info.betas, dtype=torch.float32)
     example = (torch.zeros(TRACE_POINTS, 3), torch.zeros(72), betas, torch.zeros(3))

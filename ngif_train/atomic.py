@@ -2,9 +2,12 @@
 
 import contextlib
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+
+_MKSTEMP_RANDOM = "[a-z0-9_]{8}"  # the random part of a tempfile.mkstemp name
 
 
 @contextlib.contextmanager
@@ -17,7 +20,8 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     final = Path(path)
     final.parent.mkdir(parents=True, exist_ok=True)
     mode = 0o666 & ~_umask()  # mkstemp makes 0600 files; give the result the usual permissions
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.stem}.", suffix=f".tmp{final.suffix}", dir=final.parent)
+    prefix, suffix = _affixes(final)
+    fd, tmp_name = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=final.parent)
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -28,6 +32,11 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         os.replace(tmp, final)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def _affixes(final: Path) -> tuple[str, str]:
+    """Prefix and suffix of `final`'s temporaries: `.model.` and `.tmp.onnx` for `model.onnx`."""
+    return f".{final.stem}.", f".tmp{final.suffix}"
 
 
 def _umask() -> int:
@@ -52,4 +61,16 @@ def remove_stale_temporaries(folder: str | os.PathLike[str]) -> int:
     stale = list(Path(folder).glob(".*.tmp*")) if Path(folder).is_dir() else []
     for path in stale:
         path.unlink(missing_ok=True)
+    return len(stale)
+
+
+def remove_stale_temporaries_of(path: str | os.PathLike[str]) -> int:
+    """Delete the temporaries that killed `atomic_path` writers of `path` left beside it; return how
+    many. For outputs with one writer at a time: a running writer's temporary would go too."""
+    final = Path(path)
+    prefix, suffix = _affixes(final)
+    name = re.compile(re.escape(prefix) + _MKSTEMP_RANDOM + re.escape(suffix))
+    stale = [p for p in final.parent.iterdir() if name.fullmatch(p.name)] if final.parent.is_dir() else []
+    for tmp in stale:
+        tmp.unlink(missing_ok=True)
     return len(stale)

@@ -1,8 +1,10 @@
 """ONNX export: parity with torch, dynamic N, standard ops only, metadata, Triton config, bad input."""
 
 import json
+import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -139,3 +141,23 @@ def test_bad_checkpoints_fail_cleanly(trained: Path, tmp_path: Path, kind: str) 
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("ngif-export: error:"), r.stderr
     assert list(tmp_path.iterdir()) == ([ckpt] if ckpt.exists() and ckpt.parent == tmp_path else [])
+
+
+def test_a_later_run_removes_stale_temporaries_of_its_output(trained: Path, tmp_path: Path) -> None:
+    """A run killed before its rename leaves `.model.XXXXXXXX.tmp.onnx`; the next run to `model.onnx`
+    removes it, and leaves other files' temporaries alone."""
+    out = tmp_path / "model.onnx"
+    fd, name = tempfile.mkstemp(prefix=".model.", suffix=".tmp.onnx", dir=tmp_path)  # as atomic_path
+    os.close(fd)
+    stale = [Path(name), tmp_path / ".model.k3j_9x0a.tmp.onnx"]
+    others = [
+        tmp_path / ".model.v2.abcdefgh.tmp.onnx",  # a temporary of model.v2.onnx
+        tmp_path / ".other.abcdefgh.tmp.onnx",
+        tmp_path / ".model.abcdefgh.tmp.ply",
+        tmp_path / "notes.txt",
+    ]
+    for path in stale + others:
+        path.write_bytes(b"partial")
+    r = _export(trained, out, "--sdf-only", "--parity-points", "200")
+    assert r.returncode == 0, r.stderr
+    assert sorted(tmp_path.iterdir()) == sorted([out, *others])
