@@ -52,10 +52,10 @@ def test_default_config_is_consistent() -> None:
     check_config(RunConfig())
 
 
-def test_default_sdf_path_is_under_one_mflop_and_matches_a_flop_counter() -> None:
+def test_default_sdf_path_is_under_half_a_mflop_and_matches_a_flop_counter() -> None:
     config = ModelConfig()
     flops = count_flops(config)
-    assert flops.sdf_path <= 1_000_000
+    assert flops.sdf_path <= 500_000  # the fidelity issue's budget
     model = NeuralGIF(config, load_mannequin().skeleton)
     n = 4096
     with FlopCounterMode(display=False) as counter, torch.no_grad():

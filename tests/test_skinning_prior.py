@@ -59,9 +59,11 @@ def test_prior_follows_the_body_in_a_new_pose(body, kick) -> None:
 
 def test_zero_residual_is_the_prior_and_the_residual_is_bounded(body, kick) -> None:
     tiny = NetConfig(width=16, depth=2, octaves=1)
-    model = NeuralGIF(ModelConfig(skinning=tiny, displacement=None, sdf=tiny, normals=None), body.skeleton)
-    assert model.prior is not None
-    model.prior.set_body(body.vertices, body.weights)
+    capsules = PriorConfig()
+    config = ModelConfig(skinning=tiny, displacement=None, sdf=tiny, normals=None, skinning_prior=capsules)
+    model = NeuralGIF(config, body.skeleton)
+    assert model.prior is not None and model.anchor_prior is None
+    model.set_body(body.vertices, body.weights)
     _, _, joints, transforms = kick
     points = joints[:, None, 0] + torch.randn(1, 500, 3) * 0.4
     weights, residual = model.skinning_weights(points, joints, transforms)
@@ -85,7 +87,7 @@ def test_cycle_gate_removes_folded_free_space_but_keeps_the_body(body) -> None:
     tiny = NetConfig(width=16, depth=2, octaves=1)
     config = ModelConfig(skinning=tiny, displacement=None, sdf=tiny, normals=None)
     model = NeuralGIF(config, body.skeleton)
-    model.prior.set_body(body.vertices, body.weights)
+    model.set_body(body.vertices, body.weights)
     with torch.no_grad():
         model.sdf_net.mlp.zero_output().out.bias.fill_(-1.0)
     pose = torch.tensor(preset_pose("Walk")[None], dtype=torch.float32)

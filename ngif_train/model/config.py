@@ -37,17 +37,21 @@ class NetConfig:
 
 @dataclass(frozen=True)
 class PriorConfig:
-    """The skinning prior f_w is a residual on (`ngif_train.model.skinning_prior`): kernel width
-    `floor` + `spread` · (distance to the nearest body part's capsule), and the bound of f_w's
-    residual logits (`residual_bound` · tanh(g / `residual_bound`))."""
+    """The skinning prior f_w is a residual on: with `anchors` = 0 the body parts' capsules
+    (`ngif_train.model.skinning_prior`), otherwise that many posed body vertices
+    (`ngif_train.model.anchor_prior`). Its kernel width is `floor` + `spread` · (distance to the
+    nearest capsule or anchor); f_w's residual logits are `residual_bound` · tanh(g / `residual_bound`)."""
 
     floor: float = 0.005
     spread: float = 0.5
     residual_bound: float = 4.0
+    anchors: int = 0
 
     def __post_init__(self) -> None:
-        if self.floor <= 0 or self.spread < 0 or self.residual_bound <= 0:
-            raise ConfigError(f"skinning prior: need floor > 0, spread ≥ 0, residual_bound > 0 ({self})")
+        if self.floor <= 0 or self.spread < 0 or self.residual_bound <= 0 or self.anchors < 0:
+            raise ConfigError(
+                f"skinning prior: need floor > 0, spread ≥ 0, residual_bound > 0, anchors ≥ 0 ({self})"
+            )
 
 
 @dataclass(frozen=True)

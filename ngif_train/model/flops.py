@@ -18,8 +18,13 @@ _TRANSFORM = 2 * 9 + 2 * 9  # root-frame rotation of p and the un-posing 3×3 pr
 _JOINT_FRAMES = 2 * 9 * NUM_JOINTS  # the point rotated into each joint frame (skinning_parts)
 _POSE = 2 * (NUM_JOINTS - 1) * POSE_COND_DIM  # w∘θ as one product with the block matrix of θ
 _CHAIN = 2 * NUM_JOINTS * NUM_JOINTS  # weights summed down the kinematic chain (pose_chain)
-_PRIOR = 2 * 2 * 3 * NUM_JOINTS  # the skinning prior: (p − a)·d and p·a against the 24 capsules
-_GATE = _PRIOR + _BLEND + 2 * 9  # cycle gate: the prior at p̄, its transform blend, re-posing p̄
+_PRIOR = 2 * 2 * 3 * NUM_JOINTS  # the capsule prior: (p − a)·d and p·a against the 24 capsules
+_GATE = _PRIOR + _BLEND + 2 * 9  # cycle gate: the capsule prior at p̄, its transform blend, re-posing p̄
+
+
+def _anchor_prior(anchors: int) -> int:
+    """The anchor prior: p·a against every posed anchor, then the kernel times their weights."""
+    return 2 * 3 * anchors + 2 * anchors * NUM_JOINTS
 
 
 @dataclass(frozen=True)
@@ -53,7 +58,11 @@ def _skinning(config: ModelConfig) -> int:
         net = part_skinning_flops(config.skinning)
     else:
         net = _net(config.skinning, NUM_JOINTS, NUM_JOINTS)
-    return net + (_PRIOR if _has_prior(config) else 0)
+    if not _has_prior(config):
+        return net
+    assert config.skinning_prior is not None
+    anchors = config.skinning_prior.anchors
+    return net + (_anchor_prior(anchors) if anchors else _PRIOR)
 
 
 def _has_prior(config: ModelConfig) -> bool:

@@ -7,18 +7,22 @@
     n   = normalise((Σ wᵢBᵢ)₃ₓ₃⁻ᵀ f_norm(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖]))
 
 Bᵢ include the translation, Jⱼ are the posed joints and J̄ⱼ the canonical (rest) joints of β;
-w_prior is the smooth body prior (`skinning_prior`; without it w = softmax(f_w(…)), the paper's);
+w_prior is the smooth body prior: the posed body's softly nearest anchor vertices (`anchor_prior`)
+or its parts' capsules (`skinning_prior`); without one, w = softmax(f_w(…)), the paper's. The
+cycle gate always re-poses with the capsules' canonical weights (cheap, and smooth enough there);
 w' = w summed down the kinematic chain (`pose_chain`; without it w' = w, the paper's w∘θ).
 Everything is batched tensor code without data-dependent control flow, so it traces to ONNX.
 """
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS, Skeleton, SkeletonData
 from ngif_train.model.affine import apply_3x3, repose, unpose
-from ngif_train.model.config import ModelConfig
+from ngif_train.model.anchor_prior import AnchorPrior
+from ngif_train.model.config import ModelConfig, PriorConfig
 from ngif_train.model.features import (
     chain_matrix,
     joint_distances,
@@ -78,9 +82,14 @@ class NeuralGIF(torch.nn.Module):
         )
         if config.pose_chain:
             self.register_buffer("chain", chain_matrix(self.skeleton.parents), persistent=False)
-        self.prior = (
-            SkinningPrior(config.skinning_prior) if config.skinning and config.skinning_prior else None
-        )
+        prior = config.skinning_prior if config.skinning else None
+        self.prior = None  # the capsules: the mapping's prior without anchors, and the cycle gate's
+        self.anchor_prior = None
+        if prior is not None and prior.anchors:
+            self.anchor_prior = AnchorPrior(prior)
+            self.prior = SkinningPrior(PriorConfig())
+        elif prior is not None:
+            self.prior = SkinningPrior(prior)
         for field in (self.displacement, self.shape_net):
             if field is not None:
                 field.mlp.zero_output()
@@ -98,12 +107,25 @@ class NeuralGIF(torch.nn.Module):
         else:
             local = root_frame(points, joints, transforms)
             logits = self.skinning(local, l1_normalised(joint_distances(points, joints)))
-        if self.prior is None:
+        if self.config.skinning_prior is None:
             return torch.softmax(logits, -1), None
-        bound = self.prior.config.residual_bound
+        bound = self.config.skinning_prior.residual_bound
         residual = bound * torch.tanh(logits / bound)
-        prior = self.prior(points, transforms)
+        prior = self.prior_weights(points, transforms)
         return torch.softmax(torch.log(prior + _PRIOR_EPS) + residual, -1), residual
+
+    def set_body(self, vertices: np.ndarray, weights: np.ndarray) -> None:
+        """Fit the priors to the subject's canonical body: vertices (V, 3), skinning weights (V, 24)."""
+        for prior in (self.prior, self.anchor_prior):
+            if prior is not None:
+                prior.set_body(vertices, weights)
+
+    def prior_weights(self, points: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
+        """The mapping prior's weights (B, N, 24) of posed points (B, N, 3)."""
+        if self.anchor_prior is not None:
+            return self.anchor_prior(points, transforms)
+        assert self.prior is not None
+        return self.prior(points, transforms)
 
     def cycle_distance(
         self, points: torch.Tensor, canonical: torch.Tensor, transforms: torch.Tensor

@@ -91,8 +91,7 @@ class Trainer:
         self.run_dir = run_dir
         torch.manual_seed(config.train.seed)
         self.model = NeuralGIF(config.model, data.body.skeleton)
-        if self.model.prior is not None:
-            self.model.prior.set_body(data.body.vertices, data.body.weights)
+        self.model.set_body(data.body.vertices, data.body.weights)
         self.generator = torch.Generator().manual_seed(config.train.seed)
         self.step = 0
         self.seconds = 0.0

@@ -1,0 +1,80 @@
+"""A skinning-weight prior of posed points from the posed body itself: its softly nearest anchors.
+
+`anchors` body vertices, spread evenly over the canonical body (farthest-point sampling), keep
+their own skinning weights W_v. In a pose they are skinned with those weights (in the graph, from
+the pose's transforms), and a posed point p takes
+
+    w_prior(p) = Σ_v k_v(p) W_v,   k(p) = softmax(−(d_v − d_min) / h),   h = floor + spread · d_min,
+
+with d_v = ‖p − a_v(θ)‖: on and near the body it is the body's own weights (the nearest-vertex
+weights of ablation a, smoothed over the anchors within ≈ `floor`), so un-posing a point of
+tight clothing is exact in every pose, seen or not; farther away the kernel widens and blends the
+limbs around the point. Unlike the capsule prior (`ngif_train.model.skinning_prior`), it keeps the
+body's wide blends across the joints, which clothing that moves with the skin follows. Per point
+it costs a (3 × V) and a (V × 24) matrix product (≈ 0.055 MFLOP at V = 1024); it traces to
+standard ONNX.
+"""
+
+import numpy as np
+import torch
+
+from ngif_train.body.skeleton import NUM_JOINTS
+from ngif_train.model.config import PriorConfig
+
+
+def farthest_points(vertices: np.ndarray, count: int) -> np.ndarray:
+    """Indices (count,) of vertices (V, 3) chosen by farthest-point sampling from vertex 0."""
+    if count >= len(vertices):
+        return np.arange(len(vertices))
+    chosen = np.zeros(count, dtype=np.int64)
+    distance = np.full(len(vertices), np.inf)
+    for i in range(1, count):
+        distance = np.minimum(distance, np.linalg.norm(vertices - vertices[chosen[i - 1]], axis=1))
+        chosen[i] = int(distance.argmax())
+    return chosen
+
+
+class AnchorPrior(torch.nn.Module):
+    """Prior blend weights (B, N, 24) of posed points from the body's posed anchor vertices."""
+
+    def __init__(self, config: PriorConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.register_buffer("anchors", torch.zeros(config.anchors, 3))  # canonical places
+        self.register_buffer("anchor_weights", torch.zeros(config.anchors, NUM_JOINTS))
+
+    @torch.no_grad()
+    def set_body(self, vertices: np.ndarray, weights: np.ndarray) -> None:
+        """Choose the anchors on a canonical body: vertices (V, 3), skinning weights (V, 24)."""
+        index = farthest_points(np.asarray(vertices, np.float64), self.config.anchors)
+        if len(index) < self.config.anchors:
+            raise ValueError(f"the body has {len(index)} vertices, fewer than {self.config.anchors} anchors")
+        self.anchors.copy_(torch.as_tensor(vertices[index], dtype=torch.float32))
+        self.anchor_weights.copy_(torch.as_tensor(weights[index], dtype=torch.float32))
+
+    def posed_anchors(self, transforms: torch.Tensor) -> torch.Tensor:
+        """The anchors (B, V, 3) skinned by transforms (B, 24, 4, 4), relative to the root's place."""
+        blended = (self.anchor_weights @ transforms.reshape(-1, 1, NUM_JOINTS, 16)[:, 0]).reshape(
+            transforms.shape[0], -1, 4, 4
+        )
+        posed = (blended[..., :3, :3] @ self.anchors[None, :, :, None])[..., 0] + blended[..., :3, 3]
+        return posed - transforms[:, None, 0, :3, 3]
+
+    def forward(self, points: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
+        """The prior's weights of posed points (B, N, 3) under transforms (B, 24, 4, 4)."""
+        a = self.posed_anchors(transforms)
+        p = points - transforms[:, None, 0, :3, 3]  # about the root: small numbers whatever the translation
+        d = torch.sqrt(_squared_distances(p, a).clamp_min(0.0) + 1e-12)
+        nearest = d.min(-1, keepdim=True).values
+        width = self.config.floor + self.config.spread * nearest
+        return torch.softmax(-(d - nearest) / width, -1) @ self.anchor_weights
+
+
+def _squared_distances(p: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+    """‖p − a‖² (B, N, V) as ‖p‖² − 2p·a + ‖a‖², in float64: in float32 the cancellation near an
+    anchor (‖p‖² ≈ 1 m², d² ≈ 1e-4 m²) would move the sharp kernel's weights by up to 1e-3."""
+    p64, a64 = p.double(), a.double()
+    squared = (
+        (p64 * p64).sum(-1, keepdim=True) - 2 * (p64 @ a64.transpose(1, 2)) + (a64 * a64).sum(-1)[:, None]
+    )
+    return squared.to(p.dtype)

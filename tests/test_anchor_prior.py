@@ -1,0 +1,104 @@
+"""The anchor prior: the posed body's own skinning weights, softly from its nearest anchors."""
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from ngif_train.body.mannequin import load_mannequin
+from ngif_train.body.skeleton import Skeleton
+from ngif_train.model.affine import repose, unpose
+from ngif_train.model.anchor_prior import AnchorPrior, farthest_points
+from ngif_train.model.config import ModelConfig, NetConfig, PriorConfig
+from ngif_train.model.neural_gif import NeuralGIF
+from ngif_train.model.skinning_prior import SkinningPrior
+from ngif_train.synth.motions import motion_frames
+
+
+@pytest.fixture(scope="module")
+def body():
+    return load_mannequin()
+
+
+@pytest.fixture(scope="module")
+def prior(body):
+    prior = AnchorPrior(PriorConfig(floor=0.005, spread=0.1, anchors=1024))
+    prior.set_body(body.vertices, body.weights)
+    return prior
+
+
+def _normals(body) -> np.ndarray:
+    return np.asarray(trimesh.Trimesh(body.vertices, body.faces, process=False).vertex_normals)
+
+
+def _posed(body, index: np.ndarray, motion: str, frame: int):
+    poses, trans = motion_frames(motion, body.skeleton)
+    pose = torch.tensor(poses[frame : frame + 1], dtype=torch.float32)
+    transl = torch.tensor(trans[frame : frame + 1], dtype=torch.float32)
+    _, transforms = Skeleton(body.skeleton)(pose, torch.zeros(1, 10), transl)
+    rest = torch.tensor(body.vertices[index], dtype=torch.float32)[None]
+    weights = torch.tensor(body.weights[index], dtype=torch.float32)[None]
+    return rest, weights, transforms, repose(rest, weights, transforms)
+
+
+def test_farthest_points_spread_over_the_body(body) -> None:
+    index = farthest_points(body.vertices, 512)
+    assert len(np.unique(index)) == 512
+    chosen = body.vertices[index]
+    gap = np.linalg.norm(body.vertices[:, None] - chosen[None], axis=-1).min(1)
+    assert gap.max() < 0.08  # every vertex has an anchor within 8 cm
+
+
+@pytest.mark.parametrize(("motion", "frame"), [("kick", 6), ("run", 3), ("test_wave", 5)])
+def test_on_the_posed_body_it_is_the_bodys_weights(body, prior, motion, frame) -> None:
+    """In poses never trained on, body points un-pose to their canonical place with the prior's
+    weights, and points 6 mm off the skin (tight clothing) keep the weights of the skin below."""
+    index = np.random.default_rng(0).choice(len(body.vertices), 3000, replace=False)
+    rest, weights, transforms, posed = _posed(body, index, motion, frame)
+    w = prior(posed, transforms)
+    assert torch.allclose(w.sum(-1), torch.ones(1, 3000), atol=1e-5)
+    canonical, _ = unpose(posed, w, transforms)
+    error = (canonical - rest).norm(dim=-1)
+    assert error.median() < 0.001 and torch.quantile(error, 0.8) < 0.005  # metres
+    normals = torch.tensor(_normals(body)[index], dtype=torch.float32)[None]
+    lifted = repose(rest + 0.006 * normals, weights, transforms)
+    off = (prior(lifted, transforms) - weights).abs().sum(-1) / 2
+    capsules = SkinningPrior(PriorConfig())
+    capsules.set_body(body.vertices, body.weights)
+    off_capsules = (capsules(lifted, transforms) - weights).abs().sum(-1) / 2
+    assert off.median() < 0.1
+    assert off.mean() < 0.9 * off_capsules.mean()  # closer to the body's blends than the capsules
+
+
+def test_far_from_the_body_one_limb_leads(body, prior) -> None:
+    """Free space far from the body follows the limb nearest to it (the kernel widens slowly)."""
+    index = np.random.default_rng(1).choice(len(body.vertices), 500, replace=False)
+    rest, weights, transforms, _ = _posed(body, index, "kick", 6)
+    normals = torch.tensor(_normals(body)[index], dtype=torch.float32)[None]
+    far = repose(rest + 0.2 * normals, weights, transforms)
+    assert prior(far, transforms).amax(-1).median() > 0.5
+
+
+def test_a_model_with_anchors_starts_from_them_and_keeps_the_capsules_for_the_gate(body) -> None:
+    tiny = NetConfig(width=16, depth=2, octaves=1)
+    anchors = PriorConfig(floor=0.005, spread=0.1, anchors=1024)
+    config = ModelConfig(skinning=tiny, displacement=None, sdf=tiny, normals=None, skinning_prior=anchors)
+    model = NeuralGIF(config, body.skeleton)
+    assert model.anchor_prior is not None and model.prior is not None
+    model.set_body(body.vertices, body.weights)
+    index = np.arange(0, len(body.vertices), 7)
+    _, _, transforms, posed = _posed(body, index, "kick", 6)
+    joints, _ = model.skeleton(*_pose_args("kick", 6, body))
+    weights, residual = model.skinning_weights(posed, joints, transforms)
+    assert torch.count_nonzero(residual) == 0
+    expected = torch.softmax(torch.log(model.anchor_prior(posed, transforms) + 1e-3), -1)
+    assert torch.allclose(weights, expected, atol=1e-6)
+
+
+def _pose_args(motion: str, frame: int, body):
+    poses, trans = motion_frames(motion, body.skeleton)
+    return (
+        torch.tensor(poses[frame : frame + 1], dtype=torch.float32),
+        torch.zeros(1, 10),
+        torch.tensor(trans[frame : frame + 1], dtype=torch.float32),
+    )
