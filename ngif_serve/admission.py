@@ -6,7 +6,7 @@ import asyncio
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-from ngif_serve.timing import DeadlineExceededError
+from ngif_serve.timing import ClientGoneError, DeadlineExceededError
 
 
 class OverloadedError(Exception):
@@ -24,16 +24,14 @@ class Admission:
         self._semaphore = asyncio.Semaphore(slots)
 
     @asynccontextmanager
-    async def slot(self, timeout: float) -> AsyncIterator[None]:
-        """Hold a slot: ``OverloadedError`` at once when full, ``DeadlineExceededError`` after ``timeout``."""
+    async def slot(self, timeout: float, abandoned: asyncio.Future) -> AsyncIterator[None]:
+        """Hold a slot: ``OverloadedError`` at once when full, ``DeadlineExceededError`` after
+        ``timeout``, ``ClientGoneError`` as soon as ``abandoned`` is done (the client left the queue)."""
         if self._semaphore.locked() and self.queued >= self.queue_limit:
             raise OverloadedError(f"{self.inflight} in flight and {self.queued} queued")
         self.queued += 1
         try:
-            async with asyncio.timeout(max(timeout, 0.0)):
-                await self._semaphore.acquire()
-        except TimeoutError as exc:
-            raise DeadlineExceededError("deadline passed while queued") from exc
+            await self._acquire(timeout, abandoned)
         finally:
             self.queued -= 1
         self.inflight += 1
@@ -42,3 +40,20 @@ class Admission:
         finally:
             self.inflight -= 1
             self._semaphore.release()
+
+    async def _acquire(self, timeout: float, abandoned: asyncio.Future) -> None:
+        acquire = asyncio.ensure_future(self._semaphore.acquire())
+        try:
+            await asyncio.wait(
+                (acquire, abandoned), timeout=max(timeout, 0.0), return_when=asyncio.FIRST_COMPLETED
+            )
+        finally:
+            acquired = acquire.done()
+            if not acquired:  # a wake-up that races the cancel is passed on, or given back here
+                acquire.cancel()
+                acquire.add_done_callback(lambda task: task.cancelled() or self._semaphore.release())
+        if acquired:
+            return
+        if abandoned.done():
+            raise ClientGoneError("client closed the connection while queued")
+        raise DeadlineExceededError("deadline passed while queued")

@@ -112,6 +112,14 @@ async def _run(state: ServerState, req: AnimateRequest, deadline: Deadline, time
     return await asyncio.get_running_loop().run_in_executor(state.executor, context.run, work)
 
 
+async def _watch_client(request: Request, deadline: Deadline) -> None:
+    """Return when the client closes the connection, having told ``deadline`` (the body is read:
+    the next message is the disconnect), so queued work never starts and running work stops."""
+    while (await request.receive())["type"] != "http.disconnect":
+        pass
+    deadline.client_gone()
+
+
 async def animate_endpoint(request: Request) -> Response:
     """Animate the model for a pose and return the mesh as GLB."""
     state: ServerState = request.app.state.ngif
@@ -123,8 +131,9 @@ async def animate_endpoint(request: Request) -> Response:
     start = time.perf_counter()
     deadline = Deadline(settings.deadline_s)
     timer = StageTimer()
+    client = asyncio.create_task(_watch_client(request, deadline))
     try:
-        async with state.admission.slot(deadline.remaining()):
+        async with state.admission.slot(deadline.remaining(), client):
             timer.add("queue", time.perf_counter() - start)
             result = await _run(state, req, deadline, timer)
     except OverloadedError as exc:
@@ -133,8 +142,10 @@ async def animate_endpoint(request: Request) -> Response:
         raise ApiError(504, "deadline_exceeded", f"{exc} ({settings.deadline_s:g} s)") from None
     except EmptySurfaceError as exc:
         raise ApiError(422, "empty_surface", f"no surface for this pose: {exc}") from None
+    finally:
+        client.cancel()
     timer.add("total", time.perf_counter() - start)
-    state.metrics.observe_animation(timer.seconds, result.grid_queries, result.normal_queries)
+    state.metrics.observe_stages(timer.seconds)
     return Response(result.glb, media_type=MEDIA_TYPE, headers=_headers(result, timer))
 
 

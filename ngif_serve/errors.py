@@ -12,6 +12,8 @@ from pydantic import ValidationError
 from starlette.exceptions import HTTPException
 from starlette.requests import ClientDisconnect
 
+from ngif_serve.timing import ClientGoneError
+
 log = logging.getLogger("ngif_serve")
 MAX_DETAILS = 20
 CLIENT_CLOSED = 499  # nginx's "client closed request": logged and counted, never a 5xx
@@ -81,8 +83,9 @@ async def _http_error(_: Request, exc: Exception) -> JSONResponse:
 
 
 async def _client_closed(_: Request, exc: Exception) -> Response:
-    """The client went away before its body was read: no one to answer, and not a server fault."""
-    assert isinstance(exc, ClientDisconnect)
+    """The client went away (mid-body, queued or while its mesh was made): no one to answer, and
+    not a server fault."""
+    assert isinstance(exc, ClientDisconnect | ClientGoneError)
     return Response(status_code=CLIENT_CLOSED)
 
 
@@ -97,4 +100,5 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(HTTPException, _http_error)
     app.add_exception_handler(ClientDisconnect, _client_closed)
+    app.add_exception_handler(ClientGoneError, _client_closed)
     app.add_exception_handler(Exception, _unexpected)

@@ -31,7 +31,10 @@ class Metrics:
         )
         self.stages = self._histogram("ngif_animate_stage_seconds", "POST /animate time per stage", "stage")
         self.queries = Counter(
-            "ngif_network_queries", "Points evaluated by the network", ["graph"], registry=self.registry
+            "ngif_network_queries",
+            "Points evaluated by the network (warm-up and abandoned work included)",
+            ["graph"],
+            registry=self.registry,
         )
         self.ready = Gauge(
             "ngif_model_ready", "1 when the model is loaded and warmed up", registry=self.registry
@@ -49,11 +52,13 @@ class Metrics:
         self.requests.labels(route, method, str(status)).inc()
         self.latency.labels(route).observe(seconds)
 
-    def observe_animation(self, stages: dict[str, float], grid_queries: int, normal_queries: int) -> None:
+    def observe_stages(self, stages: dict[str, float]) -> None:
         for stage, seconds in stages.items():
             self.stages.labels(stage).observe(seconds)
-        self.queries.labels("sdf").inc(grid_queries)
-        self.queries.labels("normals").inc(normal_queries)
+
+    def count_queries(self, graph: str, points: int) -> None:
+        """Points evaluated by ``graph`` ("sdf" or "normals"), counted as each network call ends."""
+        self.queries.labels(graph).inc(points)
 
     def render(self) -> bytes:
         return generate_latest(self.registry)

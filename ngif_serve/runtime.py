@@ -69,13 +69,29 @@ class GraphSession:
 MIN_SPLIT = 512  # points: smaller chunks cost more in the hand-over to a worker than they save
 
 
+QueryCounter = Callable[[str, int], None]  # (graph: "sdf" or "normals", points evaluated)
+
+
+def _uncounted(graph: str, points: int) -> None:
+    """The default ``count`` of ``ModelRuntime``."""
+
+
 class ModelRuntime:
     """Chunked evaluation of an ngif model on ``threads`` cores; ``check`` runs before each chunk
-    (deadlines). One runtime may serve several requests at once: their chunks share the pool."""
+    (deadlines, clients gone) and ``count`` after it. One runtime may serve several requests at once:
+    their chunks share the pool."""
 
-    def __init__(self, model: onnx.ModelProto, info: ModelInfo, threads: int, chunk_points: int) -> None:
+    def __init__(
+        self,
+        model: onnx.ModelProto,
+        info: ModelInfo,
+        threads: int,
+        chunk_points: int,
+        count: QueryCounter = _uncounted,
+    ) -> None:
         options = session_options(1)
         self.info = info
+        self.count = count
         self.threads = threads
         self.chunk_points = chunk_points
         self.pool = ThreadPoolExecutor(threads, thread_name_prefix="ngif-onnx")
@@ -97,7 +113,10 @@ class ModelRuntime:
 
         def run(start: int) -> np.ndarray:
             check()
-            return session.run(body, np.ascontiguousarray(points[start : start + size]))[name]
+            chunk = np.ascontiguousarray(points[start : start + size])
+            out = session.run(body, chunk)[name]
+            self.count(name, len(chunk))
+            return out
 
         if size >= len(points):
             return run(0)

@@ -41,7 +41,9 @@ class ServerState:
         path = self.settings.model_path
         try:
             model, info = read_model(path)
-            runtime = ModelRuntime(model, info, self.settings.threads, self.settings.chunk_points)
+            runtime = ModelRuntime(
+                model, info, self.settings.threads, self.settings.chunk_points, self.metrics.count_queries
+            )
             warm = Deadline(600.0)
             animate(
                 runtime,

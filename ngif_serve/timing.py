@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -11,16 +12,27 @@ class DeadlineExceededError(Exception):
     """The request ran past its deadline."""
 
 
+class ClientGoneError(Exception):
+    """The client closed its connection: no one will read the answer."""
+
+
 class Deadline:
-    """A point in ``time.monotonic()`` time; ``check`` raises once it has passed."""
+    """A point in ``time.monotonic()`` time, and whether the client is still there: ``check`` (from
+    any thread) raises once the time has passed or ``client_gone`` was called."""
 
     def __init__(self, seconds: float) -> None:
         self.at = time.monotonic() + seconds
+        self._gone = threading.Event()
 
     def remaining(self) -> float:
         return self.at - time.monotonic()
 
+    def client_gone(self) -> None:
+        self._gone.set()
+
     def check(self) -> None:
+        if self._gone.is_set():
+            raise ClientGoneError("client closed the connection")
         if time.monotonic() >= self.at:
             raise DeadlineExceededError("request deadline exceeded")
 

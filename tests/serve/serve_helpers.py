@@ -56,6 +56,16 @@ def call(
         conn.close()
 
 
+def animate_bytes(pose: list[float], rid: str, **fields: object) -> bytes:
+    """A whole ``POST /animate`` request as raw bytes, with request id ``rid``."""
+    body = json.dumps({"pose": pose, **fields}).encode()
+    head = (
+        f"POST /animate HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+        f"Content-Length: {len(body)}\r\nX-Request-ID: {rid}\r\n\r\n"
+    )
+    return head.encode() + body
+
+
 def animate(port: int, pose: list[float], **fields: object) -> Reply:
     return call(port, "POST", "/animate", {"pose": pose, **fields}, {"Content-Type": "application/json"})
 
@@ -100,9 +110,20 @@ class ServerProcess:
     def log_records(self) -> list[dict]:
         return [json.loads(line) for line in self.log_text().splitlines() if line.strip()]
 
+    def access_records(self, rid: str, seconds: float = 10) -> list[dict]:
+        """The access log lines of request ``rid``, waiting up to ``seconds`` for one."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            mine = [r for r in self.log_records() if r["request_id"] == rid and "status" in r]
+            if mine:
+                return mine
+            time.sleep(0.05)
+        raise TimeoutError(f"no access line for {rid}")
+
     def metric(self, name: str) -> float:
         text = call(self.port, "GET", "/metrics").body.decode()
-        return next(float(line.split()[-1]) for line in text.splitlines() if line.startswith(name + " "))
+        values = [float(line.split()[-1]) for line in text.splitlines() if line.startswith(name + " ")]
+        return values[0] if values else 0.0  # a series not there yet: a counter at 0
 
     def wait_metric(self, name: str, value: float, seconds: float = 30) -> None:
         end = time.monotonic() + seconds

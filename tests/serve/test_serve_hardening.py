@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import re
 import socket
-import time
 from pathlib import Path
 
 import pytest
@@ -26,16 +25,6 @@ def send_raw(port: int, data: bytes, read: bool = True) -> bytes:
         return b"".join(chunks)
 
 
-def request_records(server: ServerProcess, rid: str, seconds: float = 10) -> list[dict]:
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        mine = [r for r in server.log_records() if r["request_id"] == rid and "status" in r]
-        if mine:
-            return mine
-        time.sleep(0.05)
-    raise TimeoutError(f"no access line for {rid}")
-
-
 def test_client_gone_mid_body_is_a_client_close_not_a_500(server: ServerProcess) -> None:
     errors_before = sum(r["level"] == "ERROR" for r in server.log_records())
     head = (
@@ -43,7 +32,7 @@ def test_client_gone_mid_body_is_a_client_close_not_a_500(server: ServerProcess)
         b"Content-Length: 1000\r\nX-Request-ID: gone-mid-body\r\n\r\n"
     )
     send_raw(server.port, head + b'{"pose": [0.0, 0.0,', read=False)
-    (line,) = request_records(server, "gone-mid-body")
+    (line,) = server.access_records("gone-mid-body")
     assert line["status"] == 499 and line["path"] == "/animate"
     records = server.log_records()
     assert sum(r["level"] == "ERROR" for r in records) == errors_before
