@@ -14,7 +14,7 @@ from pydantic import ValidationError
 from ngif_serve.admission import OverloadedError
 from ngif_serve.errors import ApiError, invalid_body
 from ngif_serve.glb import MEDIA_TYPE
-from ngif_serve.meshing import EmptySurfaceError
+from ngif_serve.meshing import EmptySurfaceError, MeshTooLargeError
 from ngif_serve.pipeline import Animation, animate
 from ngif_serve.runtime import Body
 from ngif_serve.schemas import AnimateRequest, request_schema
@@ -26,7 +26,7 @@ _ERRORS = {
     "or header) never reaches the app: the HTTP layer answers 400 in text/plain.",
     413: "Body larger than --max-body-bytes.",
     422: "Invalid values (code `invalid_request`), resolution above the cap (`resolution_too_high`), "
-    "or no surface for this pose (`empty_surface`).",
+    "no surface for this pose (`empty_surface`), or a mesh over --max-faces (`mesh_too_large`).",
     503: "Model not ready (`not_ready`) or all slots and the queue busy (`overloaded`); see `Retry-After`.",
     504: "Past --deadline-s (`deadline_exceeded`), queued or running.",
 }
@@ -107,6 +107,7 @@ async def _run(state: ServerState, req: AnimateRequest, deadline: Deadline, time
         timer,
         state.settings.band_lipschitz,
         state.settings.fine_band_lipschitz,
+        state.settings.max_faces,
     )
     context = contextvars.copy_context()  # keeps the request id in the worker's log lines
     return await asyncio.get_running_loop().run_in_executor(state.executor, context.run, work)
@@ -142,6 +143,8 @@ async def animate_endpoint(request: Request) -> Response:
         raise ApiError(504, "deadline_exceeded", f"{exc} ({settings.deadline_s:g} s)") from None
     except EmptySurfaceError as exc:
         raise ApiError(422, "empty_surface", f"no surface for this pose: {exc}") from None
+    except MeshTooLargeError as exc:
+        raise ApiError(422, "mesh_too_large", f"the mesh is too large: {exc} (--max-faces)") from None
     finally:
         client.cancel()
     timer.add("total", time.perf_counter() - start)

@@ -14,6 +14,10 @@ class EmptySurfaceError(Exception):
     """The zero level set does not cross the grid (e.g. a pose far outside training)."""
 
 
+class MeshTooLargeError(Exception):
+    """The mesh has more faces than the cap (e.g. a pose far outside training fills the box)."""
+
+
 @dataclass(frozen=True)
 class Mesh:
     vertices: np.ndarray  # float32 [V,3], world metres

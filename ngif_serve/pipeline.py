@@ -16,7 +16,7 @@ import numpy as np
 from ngif_serve.extraction import SdfFn, sample_sdf
 from ngif_serve.glb import encode_glb
 from ngif_serve.grid import GridPlan, plan_grid
-from ngif_serve.meshing import Mesh, extract_mesh, face_normals, unit_normals
+from ngif_serve.meshing import Mesh, MeshTooLargeError, extract_mesh, face_normals, unit_normals
 from ngif_serve.runtime import Body, ModelRuntime
 from ngif_serve.timing import Deadline, StageTimer
 
@@ -45,16 +45,20 @@ def extract(
     fine_lipschitz: float,
     timer: StageTimer | None = None,
     check: Callable[[], None] = _no_check,
+    max_faces: int | None = None,
 ) -> Surface:
     """Narrow-band sampling of ``sdf`` on ``plan``, marching cubes, then unit normals: ``normals`` at
     the vertices (``None``: the faces'), unusable rows replaced by the faces'. ``timer`` gets stages
-    grid, mc and normals; ``check`` runs between them. Raises ``EmptySurfaceError``."""
+    grid, mc and normals; ``check`` runs between them. Raises ``EmptySurfaceError``, and
+    ``MeshTooLargeError`` past ``max_faces`` (before any normal is computed)."""
     timer = StageTimer() if timer is None else timer
     with timer.stage("grid"):
         field = sample_sdf(plan, sdf, lipschitz, fine_lipschitz)
     check()
     with timer.stage("mc"):
         mesh = extract_mesh(plan, field.values, field.cell_mask)
+    if max_faces is not None and len(mesh.faces) > max_faces:
+        raise MeshTooLargeError(f"{len(mesh.faces)} faces, over this server's cap of {max_faces}")
     check()
     with timer.stage("normals"):
         fallback = face_normals(mesh)
@@ -83,8 +87,10 @@ def animate(
     timer: StageTimer,
     lipschitz: float,
     fine_lipschitz: float,
+    max_faces: int | None = None,
 ) -> Animation:
-    """Run the whole pipeline; raises ``EmptySurfaceError`` or ``DeadlineExceededError``."""
+    """Run the whole pipeline; raises ``EmptySurfaceError``, ``MeshTooLargeError`` (past
+    ``max_faces``), ``DeadlineExceededError`` or ``ClientGoneError``."""
     with timer.stage("joints"):
         joints = runtime.joints(body)
     plan = plan_grid(joints, runtime.info.bounds_margin, resolution)
@@ -100,7 +106,14 @@ def animate(
         return runtime.normals(body, vertices, deadline.check)
 
     surface = extract(
-        plan, sdf, network if normals == "network" else None, lipschitz, fine_lipschitz, timer, deadline.check
+        plan,
+        sdf,
+        network if normals == "network" else None,
+        lipschitz,
+        fine_lipschitz,
+        timer,
+        deadline.check,
+        max_faces,
     )
     with timer.stage("glb"):
         extras = {"ngif.version": runtime.info.version, "resolution": resolution, "normals": normals}

@@ -49,6 +49,14 @@ class Settings:
     max_resolution: int = field(
         default=256, metadata=_flag("cap on a request's 'resolution'", MIN_RESOLUTION, MAX_RESOLUTION)
     )
+    max_faces: int = field(
+        default=500_000,
+        metadata=_flag(
+            "cap on a mesh's triangles (a GLB of about 24 bytes per face); larger meshes get 422. "
+            "A body at 256³ has about 90k",
+            1,
+        ),
+    )
     threads: int = field(
         default=available_cores(),
         metadata=_flag("network calls side by side, one core each; default: usable cores (cgroup quota)", 1),
