@@ -4,8 +4,11 @@ import hashlib
 import json
 from pathlib import Path
 
+import numpy as np
 import onnx
+import onnxruntime as ort
 
+from ngif_serve.integrity import integrity_metadata
 from ngif_train import __version__
 from ngif_train.body.skeleton import JOINT_NAMES
 from ngif_train.model.checkpoint import Checkpoint
@@ -48,6 +51,19 @@ def graph_metadata(checkpoint: Checkpoint, checkpoint_path: Path, outputs: tuple
         "ngif.outputs": json.dumps(list(outputs)),
         "ngif.provenance": json.dumps(info.provenance, sort_keys=True, default=str),
     }
+
+
+def verification_metadata(model: onnx.ModelProto, checkpoint: Checkpoint) -> dict[str, str]:
+    """The graph's digest and its outputs (onnxruntime) at the reference inputs, for the server to
+    check at load (keys and inputs: `ngif_serve.integrity`)."""
+    session = ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
+    names = [o.name for o in session.get_outputs()]
+
+    def run(feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return dict(zip(names, session.run(names, feeds), strict=True))
+
+    info = checkpoint.info
+    return integrity_metadata(model, run, info.canonical_bounds, info.betas)
 
 
 def set_metadata(model: onnx.ModelProto, metadata: dict[str, str]) -> None:

@@ -9,7 +9,7 @@ import onnx
 import torch
 
 from ngif_export.graph import INPUTS, ServingGraph
-from ngif_export.metadata import graph_metadata, set_metadata
+from ngif_export.metadata import graph_metadata, set_metadata, verification_metadata
 from ngif_train.atomic import atomic_path, remove_stale_temporaries_of
 from ngif_train.model.checkpoint import Checkpoint
 
@@ -69,7 +69,8 @@ def export_graph(
             dynamic_axes=_dynamic_axes(graph.output_names),
         )
         model = onnx.load(str(tmp))
-        set_metadata(model, graph_metadata(checkpoint, checkpoint_path, graph.output_names))
+        metadata = graph_metadata(checkpoint, checkpoint_path, graph.output_names)
+        set_metadata(model, metadata | verification_metadata(model, checkpoint))
         onnx.checker.check_model(model, full_check=True)
         onnx.save(model, str(tmp))
         if check is not None:

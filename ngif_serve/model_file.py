@@ -1,4 +1,5 @@
-"""Reading an ngif ``.onnx`` file and checking it against the export contract."""
+"""Reading an ngif ``.onnx`` file and checking it against the export contract (and, where the
+metadata records them, its digest and reference outputs: ``ngif_serve.integrity``)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ from pathlib import Path
 from typing import Any
 
 import onnx
+
+from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, Run, digest_problem, reference_problem
 
 INPUTS = {"points": ["N", 3], "pose": [72], "betas": [10], "transl": [3]}
 OUTPUTS = {"sdf": ["N"], "normals": ["N", 3], "joints": [24, 3]}
@@ -63,8 +66,9 @@ def _metadata(model: onnx.ModelProto) -> tuple[dict[str, Any], float]:
         raise ModelError(f"unsupported ngif.format {props['ngif.format']!r} (this server reads '1')")
     meta: dict[str, Any] = {k: v for k, v in props.items() if k.startswith("ngif.")}
     try:
-        for key in JSON_KEYS:
-            meta[key] = json.loads(props[key])
+        for key in (*JSON_KEYS, REFERENCE_KEY):
+            if key in props:
+                meta[key] = json.loads(props[key])
         margin = float(props["ngif.bounds_margin"])
     except ValueError as exc:
         raise ModelError(f"bad metadata value: {exc}") from exc
@@ -98,6 +102,9 @@ def _read(path: Path) -> tuple[onnx.ModelProto, ModelInfo]:
     _check_io(list(model.graph.input), INPUTS, "input")
     _check_io(list(model.graph.output), OUTPUTS, "output")
     meta, margin = _metadata(model)
+    problem = digest_problem(model, meta[DIGEST_KEY]) if DIGEST_KEY in meta else None
+    if problem:
+        raise ModelError(problem)
     info = ModelInfo(
         path=str(path),
         file_sha256=hashlib.sha256(data).hexdigest(),
@@ -107,3 +114,10 @@ def _read(path: Path) -> tuple[onnx.ModelProto, ModelInfo]:
         metadata=meta,
     )
     return model, info
+
+
+def check_reference(info: ModelInfo, run: Run) -> None:
+    """``ModelError`` when ``run`` (the loaded graph) does not give the outputs recorded at export."""
+    problem = reference_problem(info.metadata[REFERENCE_KEY], run) if REFERENCE_KEY in info.metadata else None
+    if problem:
+        raise ModelError(f"{info.path}: {problem}")

@@ -76,6 +76,10 @@ def _uncounted(graph: str, points: int) -> None:
     """The default ``count`` of ``ModelRuntime``."""
 
 
+def _unbounded() -> None:
+    """A ``check`` that never stops the work."""
+
+
 class ModelRuntime:
     """Chunked evaluation of an ngif model on ``threads`` cores; ``check`` runs before each chunk
     (deadlines, clients gone) and ``count`` after it. One runtime may serve several requests at once:
@@ -129,3 +133,9 @@ class ModelRuntime:
     def normals(self, body: Body, points: np.ndarray, check: Callable[[], None]) -> np.ndarray:
         """Network normals [M,3] at world points (the graph without the SDF-only part)."""
         return self._chunked(self.normals_graph, "normals", body, points, check)
+
+    def outputs(self, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """SDF and normals at ``feeds["points"]`` for the body in ``feeds`` (the graph's input names)."""
+        body = Body(feeds["pose"], feeds["betas"], feeds["transl"])
+        points = feeds["points"]
+        return {"sdf": self.sdf(body, points, _unbounded), "normals": self.normals(body, points, _unbounded)}

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ngif_serve.admission import Admission
 from ngif_serve.metrics import Metrics
-from ngif_serve.model_file import ModelError, read_model
+from ngif_serve.model_file import ModelError, check_reference, read_model
 from ngif_serve.pipeline import animate
 from ngif_serve.runtime import Body, ModelRuntime
 from ngif_serve.settings import Settings
@@ -44,6 +44,7 @@ class ServerState:
             runtime = ModelRuntime(
                 model, info, self.settings.threads, self.settings.chunk_points, self.metrics.count_queries
             )
+            check_reference(info, runtime.outputs)
             warm = Deadline(600.0)
             animate(
                 runtime,

@@ -11,10 +11,12 @@ import numpy as np
 import onnx
 import pytest
 import torch
+from serve.serve_helpers import ServerProcess, flip_weight_bytes, readiness, without_metadata
 
 from ngif_export.metadata import file_sha256, read_metadata
 from ngif_export.parity import check_parity, parity_poses, session
 from ngif_export.triton import graph_signature, parse_config
+from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, graph_digest
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.training.config import smoke_config
 from ngif_train.training.trainer import open_run
@@ -94,6 +96,28 @@ def test_metadata_round_trips(exported, trained: Path) -> None:
     assert len(json.loads(meta["ngif.joint_names"])) == 24
     assert json.loads(meta["ngif.outputs"]) == ["sdf", "normals", "joints"]
     assert "negative inside" in json.loads(meta["ngif.conventions"])["sdf"]
+    assert meta[DIGEST_KEY] == graph_digest(onnx.load(str(exported[0])))
+    reference = json.loads(meta[REFERENCE_KEY])
+    assert len(reference["points"]) == len(reference["sdf"]) == len(reference["normals"]) == 27
+    assert reference["betas"] == pytest.approx(list(ck.info.betas))
+
+
+@pytest.mark.parametrize("strip", [(), (DIGEST_KEY,)])
+def test_server_verifies_the_exported_weights(exported, tmp_path: Path, strip: tuple[str, ...]) -> None:
+    """Untouched: ready. Bytes flipped inside a weight: live, not ready, the reason says which check
+    failed (the digest; with the digest stripped too, the reference outputs)."""
+    flipped, bad = tmp_path / "flipped.onnx", tmp_path / "bad.onnx"
+    flip_weight_bytes(exported[0], flipped)
+    without_metadata(flipped, bad, *strip)
+    for model, status in ((exported[0], 200), (bad, 503)):
+        server = ServerProcess(tmp_path, "--model", str(model), "--threads", "1", wait_ready=False)
+        try:
+            reply = readiness(server)
+        finally:
+            server.stop()
+        assert reply.status == status, reply.body
+    reason = reply.json()["reason"]
+    assert ("outputs at the reference inputs differ" if strip else DIGEST_KEY) in reason, reason
 
 
 def test_triton_repository_matches_the_graph(exported) -> None:

@@ -6,7 +6,8 @@ follow SMPL forward kinematics: per-joint axis-angle, root orientation about the
 then ``transl``. ``betas[0]`` scales height, ``betas[1]`` girth. Normals are the analytic
 gradient of the smooth minimum. A pose with any component beyond ``POSE_TRAINED`` has no
 surface. Optional dense MLP branches (tiny output weight) give the SDF and normal paths the cost
-of a real network, so the SDF-only graph cut is measurable.
+of a real network, so the SDF-only graph cut is measurable. Its metadata has the graph digest and
+reference outputs the exporter records, so the server verifies it at load.
 """
 
 from __future__ import annotations
@@ -16,7 +17,10 @@ from pathlib import Path
 
 import numpy as np
 import onnx
+import onnxruntime as ort
 from onnx import TensorProto, helper, numpy_helper
+
+from ngif_serve.integrity import integrity_metadata
 
 JOINT_NAMES = [
     "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2", "left_ankle",
@@ -245,7 +249,13 @@ def build_fake_model(
         # as real exports record it: the training data by absolute path (the server names it only)
         "ngif.provenance": json.dumps({"data": "/home/trainer/runs/fake-data", "subject": "fake"}),
     }
-    helper.set_model_props(model, meta)
+    session = ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
+
+    def run(feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return dict(zip(["sdf", "normals"], session.run(["sdf", "normals"], feeds), strict=True))
+
+    bounds = json.loads(meta["ngif.canonical_bounds"])
+    helper.set_model_props(model, meta | integrity_metadata(model, run, bounds, np.zeros(10)))
     onnx.checker.check_model(model, full_check=True)
     return model
 

@@ -143,6 +143,42 @@ class ServerProcess:
         return self.proc.returncode
 
 
+def flip_weight_bytes(path: Path, out: Path, count: int = 64) -> None:
+    """Copy ``path`` to ``out`` with ``count`` bytes inverted in the middle of its largest float
+    initializer, in place in the file's bytes (as a bad disk or a bad copy would leave it)."""
+    import onnx
+
+    data = bytearray(path.read_bytes())
+    floats = [t for t in onnx.load(str(path)).graph.initializer if t.data_type == onnx.TensorProto.FLOAT]
+    raw = max(floats, key=lambda t: len(t.raw_data)).raw_data
+    start = data.index(raw) + (len(raw) - count) // 2
+    data[start : start + count] = bytes(b ^ 0xFF for b in data[start : start + count])
+    out.write_bytes(bytes(data))
+
+
+def without_metadata(path: Path, out: Path, *keys: str) -> None:
+    """Copy the model at ``path`` to ``out`` without the metadata ``keys``."""
+    import onnx
+
+    model = onnx.load(str(path))
+    kept = [(p.key, p.value) for p in model.metadata_props if p.key not in keys]
+    del model.metadata_props[:]
+    for key, value in kept:
+        model.metadata_props.add(key=key, value=value)
+    onnx.save(model, str(out))
+
+
+def readiness(server: ServerProcess) -> Reply:
+    """The readiness answer once the model has loaded or failed to (whichever it does)."""
+    end = time.monotonic() + 120
+    while time.monotonic() < end:
+        reply = call(server.port, "GET", "/v2/health/ready")
+        if reply.status == 200 or reply.json()["reason"] != "model loading":
+            return reply
+        time.sleep(0.1)
+    raise TimeoutError(server.log_text())
+
+
 def need_tool(path: Path | str | None, what: str) -> None:
     """Skip when a tool is missing locally; fail in CI, where .ci/serve_deps.sh installs it."""
     if path is None or not Path(path).exists():

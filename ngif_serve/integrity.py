@@ -1,0 +1,75 @@
+"""Integrity of an exported graph: ``ngif-export`` records a digest of the graph and the outputs at
+fixed reference inputs in the metadata; the server checks both at load, each when present (graphs
+exported before these keys existed have neither and are served unverified)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import onnx
+
+DIGEST_KEY = "ngif.graph_sha256"
+REFERENCE_KEY = "ngif.reference"
+FEEDS = ("points", "pose", "betas", "transl")
+CHECKED = {"sdf": 1e-4, "normals": 1e-3}  # output → tolerance (metres; unit-vector components)
+LATTICE = (0.25, 0.5, 0.75)  # reference points per axis, as fractions of the canonical box
+# A mild pose: every component nonzero (so a corrupted weight on any pose input shows), each at most
+# 0.2 rad, so blends of the joint rotations stay well conditioned and CPUs differ by round-off only.
+REFERENCE_POSE = 0.2 * np.sin(1.7 * np.arange(72) + 0.3)
+Run = Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]]  # feeds → outputs (at least CHECKED's)
+
+
+def graph_digest(model: onnx.ModelProto) -> str:
+    """SHA-256 of the serialized graph (nodes, weights, inputs, outputs): all but the metadata."""
+    return hashlib.sha256(model.graph.SerializeToString()).hexdigest()
+
+
+def reference_feeds(canonical_bounds: Any, betas: Any) -> dict[str, np.ndarray]:
+    """A 3×3×3 lattice of points inside the canonical box, ``REFERENCE_POSE``, ``betas``, no translation."""
+    lo, hi = (np.asarray(b, dtype=np.float64) for b in canonical_bounds)
+    axes = [lo[i] + (hi[i] - lo[i]) * np.asarray(LATTICE) for i in range(3)]
+    points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    return {
+        "points": points.astype(np.float32),
+        "pose": REFERENCE_POSE.astype(np.float32),
+        "betas": np.asarray(betas, dtype=np.float32).reshape(10),
+        "transl": np.zeros(3, np.float32),
+    }
+
+
+def integrity_metadata(model: onnx.ModelProto, run: Run, canonical_bounds: Any, betas: Any) -> dict[str, str]:
+    """The two keys for ``model``: its digest, and the reference feeds with ``run``'s outputs there."""
+    feeds = reference_feeds(canonical_bounds, betas)
+    outputs = run(feeds)
+    record = {k: v.tolist() for k, v in feeds.items()}
+    record.update({k: outputs[k].tolist() for k in CHECKED if k in outputs})
+    return {DIGEST_KEY: graph_digest(model), REFERENCE_KEY: json.dumps(record)}
+
+
+def digest_problem(model: onnx.ModelProto, recorded: str) -> str | None:
+    """Why ``model`` is not the graph whose digest was ``recorded`` (None: it is)."""
+    if graph_digest(model) == recorded:
+        return None
+    return f"the graph differs from the exported one ({DIGEST_KEY} does not match): weights or nodes changed"
+
+
+def reference_problem(record: Any, run: Run) -> str | None:
+    """Why ``run`` does not give the outputs in ``record`` (``REFERENCE_KEY`` parsed; None: it does)."""
+    try:
+        feeds = {k: np.asarray(record[k], dtype=np.float32) for k in FEEDS}
+        expected = {k: np.asarray(record[k], dtype=np.float32) for k in CHECKED if k in record}
+    except (KeyError, TypeError, ValueError) as exc:
+        return f"bad {REFERENCE_KEY} ({type(exc).__name__})"
+    outputs = run(feeds)
+    errors = []
+    for name, want in expected.items():
+        error = float(np.abs(outputs[name] - want).max()) if outputs[name].shape == want.shape else np.nan
+        if not error <= CHECKED[name]:  # NaN fails too
+            errors.append(f"max |Δ{name}| {error:.3g} > {CHECKED[name]:g}")
+    if not errors:
+        return None
+    return f"outputs at the reference inputs differ from those recorded at export ({'; '.join(errors)})"
