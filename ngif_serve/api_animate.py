@@ -24,6 +24,7 @@ from ngif_serve.timing import Deadline, DeadlineExceededError, StageTimer
 _ERRORS = {
     400: "Body is not JSON (`invalid_json`). A request that is not HTTP/1.1 (a malformed request line "
     "or header) never reaches the app: the HTTP layer answers 400 in text/plain.",
+    408: "Body not received within --body-timeout-s (`body_timeout`); the connection is closed.",
     413: "Body larger than --max-body-bytes.",
     422: "Invalid values (code `invalid_request`), resolution above the cap (`resolution_too_high`), "
     "no surface for this pose (`empty_surface`), or a mesh over --max-faces (`mesh_too_large`).",
@@ -51,16 +52,21 @@ def _openapi(max_resolution: int) -> dict[str, Any]:
     }
 
 
-async def _read_body(request: Request, limit: int) -> bytes:
+async def _read_body(request: Request, limit: int, timeout: float) -> bytes:
     declared = request.headers.get("content-length", "")
     if declared.isdigit() and int(declared) > limit:
         raise ApiError(413, "body_too_large", f"request body over {limit} bytes")
     chunks, size = [], 0
-    async for chunk in request.stream():
-        size += len(chunk)
-        if size > limit:
-            raise ApiError(413, "body_too_large", f"request body over {limit} bytes")
-        chunks.append(chunk)
+    try:
+        async with asyncio.timeout(timeout):
+            async for chunk in request.stream():
+                size += len(chunk)
+                if size > limit:
+                    raise ApiError(413, "body_too_large", f"request body over {limit} bytes")
+                chunks.append(chunk)
+    except TimeoutError:
+        message = f"request body not received within {timeout:g} s"
+        raise ApiError(408, "body_timeout", message, headers={"Connection": "close"}) from None
     return b"".join(chunks)
 
 
@@ -125,7 +131,8 @@ async def animate_endpoint(request: Request) -> Response:
     """Animate the model for a pose and return the mesh as GLB."""
     state: ServerState = request.app.state.ngif
     settings = state.settings
-    req = _parse(await _read_body(request, settings.max_body_bytes), settings.max_resolution)
+    body = await _read_body(request, settings.max_body_bytes, settings.body_timeout_s)
+    req = _parse(body, settings.max_resolution)
     retry = {"Retry-After": str(settings.retry_after_s)}
     if not state.ready:
         raise ApiError(503, "not_ready", state.reason(), headers=retry)

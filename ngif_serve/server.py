@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import logging
 import socket
+from functools import partial
 from types import FrameType
 
 import uvicorn
 
 from ngif_serve.app import create_app
+from ngif_serve.connections import BoundedH11Protocol
 from ngif_serve.logs import log_config
 from ngif_serve.settings import Settings
 from ngif_serve.state import ServerState
@@ -66,7 +68,13 @@ def serve(settings: Settings) -> None:
         log_config=log_config(settings.log_level),
         access_log=False,
         timeout_graceful_shutdown=int(settings.graceful_timeout_s),
+        timeout_keep_alive=settings.keep_alive_s,
         server_header=False,
+        http=partial(
+            BoundedH11Protocol,
+            header_timeout_s=settings.header_timeout_s,
+            max_connections=settings.max_connections,
+        ),
     )
     for sock in sockets:
         host, port = sock.getsockname()[:2]

@@ -83,6 +83,29 @@ class Settings:
         default=32,
         metadata=_flag("resolution of the warm-up mesh run before ready", MIN_RESOLUTION, MAX_RESOLUTION),
     )
+    header_timeout_s: float = field(
+        default=10.0,
+        metadata=_flag(
+            "a connection that has not sent a request's headers this long after opening or after its "
+            "previous response is closed",
+            0.1,
+        ),
+    )
+    body_timeout_s: float = field(
+        default=10.0,
+        metadata=_flag("a request body not received in full this long after its headers: 408", 0.1),
+    )
+    keep_alive_s: int = field(
+        default=5, metadata=_flag("an idle keep-alive connection (nothing received) is closed after this", 1)
+    )
+    max_connections: int = field(
+        default=512,
+        metadata=_flag(
+            "open connections at most; past it the one waiting longest for headers is closed "
+            "(keep below the open-file limit, ulimit -n)",
+            1,
+        ),
+    )
     graceful_timeout_s: float = field(
         default=30.0, metadata=_flag("on SIGTERM, time left for in-flight requests", 0)
     )
