@@ -23,6 +23,11 @@ class Admission:
         self.inflight = 0
         self._semaphore = asyncio.Semaphore(slots)
 
+    @property
+    def idle(self) -> bool:
+        """No request holds or waits for a slot."""
+        return self.inflight == 0 and self.queued == 0
+
     @asynccontextmanager
     async def slot(self, timeout: float, abandoned: asyncio.Future) -> AsyncIterator[None]:
         """Hold a slot: ``OverloadedError`` at once when full, ``DeadlineExceededError`` after

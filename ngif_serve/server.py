@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import logging
+import signal
 import socket
+import time
 from functools import partial
 from types import FrameType
 
@@ -19,15 +21,29 @@ log = logging.getLogger("ngif_serve")
 
 
 class _DrainingServer(uvicorn.Server):
-    """On SIGINT/SIGTERM: report not ready, stop accepting, finish in-flight requests, exit."""
+    """On SIGINT/SIGTERM, drain: readiness answers 503 and new requests get 503 while the listener
+    stays open and the requests in flight or queued finish, for up to ``drain_s``; then stop
+    accepting, give open connections ``graceful_timeout_s``, and exit (status 0). A second signal
+    ends the drain at once."""
 
     def __init__(self, config: uvicorn.Config, state: ServerState) -> None:
         super().__init__(config)
         self.state = state
+        self.drain_until: float | None = None
 
     def handle_exit(self, sig: int, frame: FrameType | None) -> None:
+        if self.drain_until is not None:
+            super().handle_exit(sig, frame)
+            return
         self.state.draining = True
-        super().handle_exit(sig, frame)
+        self.drain_until = time.monotonic() + self.state.settings.drain_s
+        log.info("draining", extra={"fields": {"signal": signal.Signals(sig).name}})
+
+    async def on_tick(self, counter: int) -> bool:
+        drained = self.drain_until is not None and (
+            self.state.admission.idle or time.monotonic() >= self.drain_until
+        )
+        return drained or await super().on_tick(counter)
 
 
 class BindError(Exception):
@@ -57,8 +73,8 @@ def listen(host: str, port: int) -> list[socket.socket]:
 
 
 def serve(settings: Settings) -> None:
-    """Serve until a signal; in-flight requests get ``settings.graceful_timeout_s`` to finish.
-    ``BindError`` before anything starts when the address cannot be had."""
+    """Serve until a signal, then drain (``_DrainingServer``). ``BindError`` before anything starts
+    when the address cannot be had."""
     sockets = listen(settings.host, settings.port)
     app = create_app(settings)
     config = uvicorn.Config(

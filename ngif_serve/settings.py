@@ -106,8 +106,17 @@ class Settings:
             1,
         ),
     )
+    drain_s: float = field(
+        default=30.0,
+        metadata=_flag(
+            "on SIGTERM, readiness answers 503 (the listener stays open) until the requests in flight "
+            "and queued are done, for at most this long",
+            0,
+        ),
+    )
     graceful_timeout_s: float = field(
-        default=30.0, metadata=_flag("on SIGTERM, time left for in-flight requests", 0)
+        default=30.0,
+        metadata=_flag("after the drain, time for open connections to finish before they are cut", 0),
     )
     log_level: str = field(
         default="info",

@@ -1,9 +1,10 @@
-"""Admission control (503 + Retry-After when full), deadlines (504) and graceful shutdown."""
+"""Admission control (503 + Retry-After when full), deadlines (504) and the drain on SIGTERM."""
 
 from __future__ import annotations
 
 import signal
 import threading
+import time
 from pathlib import Path
 
 from fake_model import POSES
@@ -64,16 +65,44 @@ def test_deadline_is_504_running_or_queued(slow_model: Path, tmp_path: Path) -> 
         srv.stop()
 
 
-def test_graceful_shutdown_finishes_in_flight_requests(slow_model: Path, tmp_path: Path) -> None:
-    srv = ServerProcess(tmp_path, "--model", str(slow_model))
-    running, result = in_background(srv.port, 128)
+def test_drain_answers_not_ready_while_in_flight_work_completes(slow_model: Path, tmp_path: Path) -> None:
+    """SIGTERM: readiness 503 (never connection refused) and new requests 503 while the running
+    request completes with 200; then the process exits 0."""
+    srv = ServerProcess(tmp_path, "--model", str(slow_model), "--drain-s", "120")
+    running, result = in_background(srv.port, 256)
     srv.wait_metric("ngif_inflight", 1)
     srv.proc.send_signal(signal.SIGTERM)
-    running.join(120)
+    probes, refused = [], 0
+    while running.is_alive():
+        try:
+            probes.append(call(srv.port, "GET", "/v2/health/ready", timeout=10))
+        except ConnectionRefusedError:
+            refused += not result  # the listener may close once the answer is on its way
+        time.sleep(0.05)
+    running.join()
     assert result[0].status == 200 and len(result[0].body) > 10_000
-    assert srv.stop() in (0, -signal.SIGTERM)  # uvicorn re-raises the signal once drained
+    assert probes and refused == 0
+    assert all(p.status == 503 and p.json() == {"ready": False, "reason": "draining"} for p in probes)
+    assert srv.proc.wait(60) == 0
     messages = [r["msg"] for r in srv.log_records()]
-    assert "Shutting down" in messages and any(m.startswith("Finished server process") for m in messages)
+    assert messages.index("draining") < messages.index("Shutting down")
+    assert any(m.startswith("Finished server process") for m in messages)
+
+
+def test_new_requests_during_a_drain_are_503(slow_model: Path, tmp_path: Path) -> None:
+    srv = ServerProcess(tmp_path, "--model", str(slow_model), "--drain-s", "120")
+    try:
+        running, result = in_background(srv.port, 256)
+        srv.wait_metric("ngif_inflight", 1)
+        srv.proc.send_signal(signal.SIGTERM)
+        srv.wait_for("/v2/health/ready", 503, 30)
+        late = animate(srv.port, POSES["a_pose"], resolution=32)
+        assert late.status == 503 and late.json()["error"]["code"] == "not_ready"
+        running.join(120)
+        assert result[0].status == 200
+        assert srv.proc.wait(60) == 0
+    finally:
+        srv.stop()
 
 
 def test_not_ready_animate_is_503(tmp_path: Path) -> None:
