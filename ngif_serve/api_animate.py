@@ -14,7 +14,7 @@ from pydantic import ValidationError
 from ngif_serve.admission import OverloadedError
 from ngif_serve.errors import ApiError, invalid_body
 from ngif_serve.glb import MEDIA_TYPE
-from ngif_serve.meshing import EmptySurfaceError
+from ngif_serve.meshing import EmptySurfaceError, MeshTooLargeError
 from ngif_serve.pipeline import Animation, animate
 from ngif_serve.runtime import Body
 from ngif_serve.schemas import AnimateRequest, request_schema
@@ -24,9 +24,10 @@ from ngif_serve.timing import Deadline, DeadlineExceededError, StageTimer
 _ERRORS = {
     400: "Body is not JSON (`invalid_json`). A request that is not HTTP/1.1 (a malformed request line "
     "or header) never reaches the app: the HTTP layer answers 400 in text/plain.",
+    408: "Body not received within --body-timeout-s (`body_timeout`); the connection is closed.",
     413: "Body larger than --max-body-bytes.",
     422: "Invalid values (code `invalid_request`), resolution above the cap (`resolution_too_high`), "
-    "or no surface for this pose (`empty_surface`).",
+    "no surface for this pose (`empty_surface`), or a mesh over --max-faces (`mesh_too_large`).",
     503: "Model not ready (`not_ready`) or all slots and the queue busy (`overloaded`); see `Retry-After`.",
     504: "Past --deadline-s (`deadline_exceeded`), queued or running.",
 }
@@ -51,16 +52,21 @@ def _openapi(max_resolution: int) -> dict[str, Any]:
     }
 
 
-async def _read_body(request: Request, limit: int) -> bytes:
+async def _read_body(request: Request, limit: int, timeout: float) -> bytes:
     declared = request.headers.get("content-length", "")
     if declared.isdigit() and int(declared) > limit:
         raise ApiError(413, "body_too_large", f"request body over {limit} bytes")
     chunks, size = [], 0
-    async for chunk in request.stream():
-        size += len(chunk)
-        if size > limit:
-            raise ApiError(413, "body_too_large", f"request body over {limit} bytes")
-        chunks.append(chunk)
+    try:
+        async with asyncio.timeout(timeout):
+            async for chunk in request.stream():
+                size += len(chunk)
+                if size > limit:
+                    raise ApiError(413, "body_too_large", f"request body over {limit} bytes")
+                chunks.append(chunk)
+    except TimeoutError:
+        message = f"request body not received within {timeout:g} s"
+        raise ApiError(408, "body_timeout", message, headers={"Connection": "close"}) from None
     return b"".join(chunks)
 
 
@@ -107,24 +113,35 @@ async def _run(state: ServerState, req: AnimateRequest, deadline: Deadline, time
         timer,
         state.settings.band_lipschitz,
         state.settings.fine_band_lipschitz,
+        state.settings.max_faces,
     )
     context = contextvars.copy_context()  # keeps the request id in the worker's log lines
     return await asyncio.get_running_loop().run_in_executor(state.executor, context.run, work)
+
+
+async def _watch_client(request: Request, deadline: Deadline) -> None:
+    """Return when the client closes the connection, having told ``deadline`` (the body is read:
+    the next message is the disconnect), so queued work never starts and running work stops."""
+    while (await request.receive())["type"] != "http.disconnect":
+        pass
+    deadline.client_gone()
 
 
 async def animate_endpoint(request: Request) -> Response:
     """Animate the model for a pose and return the mesh as GLB."""
     state: ServerState = request.app.state.ngif
     settings = state.settings
-    req = _parse(await _read_body(request, settings.max_body_bytes), settings.max_resolution)
+    body = await _read_body(request, settings.max_body_bytes, settings.body_timeout_s)
+    req = _parse(body, settings.max_resolution)
     retry = {"Retry-After": str(settings.retry_after_s)}
     if not state.ready:
         raise ApiError(503, "not_ready", state.reason(), headers=retry)
     start = time.perf_counter()
     deadline = Deadline(settings.deadline_s)
     timer = StageTimer()
+    client = asyncio.create_task(_watch_client(request, deadline))
     try:
-        async with state.admission.slot(deadline.remaining()):
+        async with state.admission.slot(deadline.remaining(), client):
             timer.add("queue", time.perf_counter() - start)
             result = await _run(state, req, deadline, timer)
     except OverloadedError as exc:
@@ -133,8 +150,12 @@ async def animate_endpoint(request: Request) -> Response:
         raise ApiError(504, "deadline_exceeded", f"{exc} ({settings.deadline_s:g} s)") from None
     except EmptySurfaceError as exc:
         raise ApiError(422, "empty_surface", f"no surface for this pose: {exc}") from None
+    except MeshTooLargeError as exc:
+        raise ApiError(422, "mesh_too_large", f"the mesh is too large: {exc} (--max-faces)") from None
+    finally:
+        client.cancel()
     timer.add("total", time.perf_counter() - start)
-    state.metrics.observe_animation(timer.seconds, result.grid_queries, result.normal_queries)
+    state.metrics.observe_stages(timer.seconds)
     return Response(result.glb, media_type=MEDIA_TYPE, headers=_headers(result, timer))
 
 

@@ -49,6 +49,14 @@ class Settings:
     max_resolution: int = field(
         default=256, metadata=_flag("cap on a request's 'resolution'", MIN_RESOLUTION, MAX_RESOLUTION)
     )
+    max_faces: int = field(
+        default=500_000,
+        metadata=_flag(
+            "cap on a mesh's triangles (a GLB of about 24 bytes per face); larger meshes get 422. "
+            "A body at 256³ has about 90k",
+            1,
+        ),
+    )
     threads: int = field(
         default=available_cores(),
         metadata=_flag("network calls side by side, one core each; default: usable cores (cgroup quota)", 1),
@@ -75,8 +83,40 @@ class Settings:
         default=32,
         metadata=_flag("resolution of the warm-up mesh run before ready", MIN_RESOLUTION, MAX_RESOLUTION),
     )
+    header_timeout_s: float = field(
+        default=10.0,
+        metadata=_flag(
+            "a connection that has not sent a request's headers this long after opening or after its "
+            "previous response is closed",
+            0.1,
+        ),
+    )
+    body_timeout_s: float = field(
+        default=10.0,
+        metadata=_flag("a request body not received in full this long after its headers: 408", 0.1),
+    )
+    keep_alive_s: int = field(
+        default=5, metadata=_flag("an idle keep-alive connection (nothing received) is closed after this", 1)
+    )
+    max_connections: int = field(
+        default=512,
+        metadata=_flag(
+            "open connections at most; past it the one waiting longest for headers is closed "
+            "(keep below the open-file limit, ulimit -n)",
+            1,
+        ),
+    )
+    drain_s: float = field(
+        default=30.0,
+        metadata=_flag(
+            "on SIGTERM, readiness answers 503 (the listener stays open) until the requests in flight "
+            "and queued are done, for at most this long",
+            0,
+        ),
+    )
     graceful_timeout_s: float = field(
-        default=30.0, metadata=_flag("on SIGTERM, time left for in-flight requests", 0)
+        default=30.0,
+        metadata=_flag("after the drain, time for open connections to finish before they are cut", 0),
     )
     log_level: str = field(
         default="info",

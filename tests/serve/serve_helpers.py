@@ -56,6 +56,16 @@ def call(
         conn.close()
 
 
+def animate_bytes(pose: list[float], rid: str, **fields: object) -> bytes:
+    """A whole ``POST /animate`` request as raw bytes, with request id ``rid``."""
+    body = json.dumps({"pose": pose, **fields}).encode()
+    head = (
+        f"POST /animate HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+        f"Content-Length: {len(body)}\r\nX-Request-ID: {rid}\r\n\r\n"
+    )
+    return head.encode() + body
+
+
 def animate(port: int, pose: list[float], **fields: object) -> Reply:
     return call(port, "POST", "/animate", {"pose": pose, **fields}, {"Content-Type": "application/json"})
 
@@ -100,9 +110,20 @@ class ServerProcess:
     def log_records(self) -> list[dict]:
         return [json.loads(line) for line in self.log_text().splitlines() if line.strip()]
 
+    def access_records(self, rid: str, seconds: float = 10) -> list[dict]:
+        """The access log lines of request ``rid``, waiting up to ``seconds`` for one."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            mine = [r for r in self.log_records() if r["request_id"] == rid and "status" in r]
+            if mine:
+                return mine
+            time.sleep(0.05)
+        raise TimeoutError(f"no access line for {rid}")
+
     def metric(self, name: str) -> float:
         text = call(self.port, "GET", "/metrics").body.decode()
-        return next(float(line.split()[-1]) for line in text.splitlines() if line.startswith(name + " "))
+        values = [float(line.split()[-1]) for line in text.splitlines() if line.startswith(name + " ")]
+        return values[0] if values else 0.0  # a series not there yet: a counter at 0
 
     def wait_metric(self, name: str, value: float, seconds: float = 30) -> None:
         end = time.monotonic() + seconds
@@ -120,6 +141,42 @@ class ServerProcess:
                 self.proc.kill()
                 self.proc.wait(10)
         return self.proc.returncode
+
+
+def flip_weight_bytes(path: Path, out: Path, count: int = 64) -> None:
+    """Copy ``path`` to ``out`` with ``count`` bytes inverted in the middle of its largest float
+    initializer, in place in the file's bytes (as a bad disk or a bad copy would leave it)."""
+    import onnx
+
+    data = bytearray(path.read_bytes())
+    floats = [t for t in onnx.load(str(path)).graph.initializer if t.data_type == onnx.TensorProto.FLOAT]
+    raw = max(floats, key=lambda t: len(t.raw_data)).raw_data
+    start = data.index(raw) + (len(raw) - count) // 2
+    data[start : start + count] = bytes(b ^ 0xFF for b in data[start : start + count])
+    out.write_bytes(bytes(data))
+
+
+def without_metadata(path: Path, out: Path, *keys: str) -> None:
+    """Copy the model at ``path`` to ``out`` without the metadata ``keys``."""
+    import onnx
+
+    model = onnx.load(str(path))
+    kept = [(p.key, p.value) for p in model.metadata_props if p.key not in keys]
+    del model.metadata_props[:]
+    for key, value in kept:
+        model.metadata_props.add(key=key, value=value)
+    onnx.save(model, str(out))
+
+
+def readiness(server: ServerProcess) -> Reply:
+    """The readiness answer once the model has loaded or failed to (whichever it does)."""
+    end = time.monotonic() + 120
+    while time.monotonic() < end:
+        reply = call(server.port, "GET", "/v2/health/ready")
+        if reply.status == 200 or reply.json()["reason"] != "model loading":
+            return reply
+        time.sleep(0.1)
+    raise TimeoutError(server.log_text())
 
 
 def need_tool(path: Path | str | None, what: str) -> None:
