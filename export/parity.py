@@ -9,6 +9,7 @@ import torch
 
 from ngif_export.graph import ServingGraph
 from ngif_train.body.skinning import blend_transforms
+from ngif_train.errors import NgifError
 from ngif_train.model.checkpoint import Checkpoint
 
 SDF_TOLERANCE = 1e-4  # metres
@@ -23,7 +24,7 @@ MIN_ABS_DET = 0.05
 MIN_ABS_DET_GATED = 0.5
 
 
-class ParityError(ValueError):
+class ParityError(NgifError, ValueError):
     """The graph disagrees with the torch model; the message says where and by how much."""
 
 

@@ -3,14 +3,14 @@
 import sys
 from collections.abc import Callable
 
-from ngif_train.data.errors import DataError
+from ngif_train.errors import NgifError
 
 
 def run_cli(prog: str, main: Callable[[], int | None]) -> int:
-    """Run `main`; DataError, ValueError, OSError → `prog: error: …` on stderr and exit 2."""
+    """Run `main`; NgifError, ValueError, OSError → `prog: error: …` on stderr and exit 2."""
     try:
         return int(main() or 0)
-    except (DataError, ValueError, OSError) as exc:
+    except (NgifError, ValueError, OSError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -15,7 +15,7 @@ from ngif_train.body.mannequin import load_mannequin, mannequin_pose
 from ngif_train.body.rotations import axis_angle_to_matrix
 from ngif_train.body.skeleton import PARENTS, Skeleton
 from ngif_train.body.smpl_file import load_smpl
-from ngif_train.data.errors import DataError
+from ngif_train.errors import DataError
 
 
 def test_rodrigues_matches_scipy_and_is_exact_at_zero() -> None:

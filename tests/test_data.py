@@ -14,11 +14,11 @@ import trimesh
 
 from ngif_train.atomic import atomic_path
 from ngif_train.data.convert import convert_clothseq
-from ngif_train.data.errors import DataError
 from ngif_train.data.layout import SubjectDir
 from ngif_train.data.prepare import prepare_subject
 from ngif_train.data.samples import FrameSamples
 from ngif_train.data.sdf import winding_number
+from ngif_train.errors import DataError
 
 
 def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:

@@ -12,8 +12,8 @@ from ngif_train.body.body_model import BodyModel
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.body.skeleton import NUM_BETAS
 from ngif_train.body.smpl_file import load_smpl
-from ngif_train.data.errors import DataError
 from ngif_train.data.layout import Split, SubjectDir, SubjectParams, read_mesh, read_npz
+from ngif_train.errors import DataError
 
 
 def convert_clothseq(

@@ -21,7 +21,7 @@ import trimesh
 from ngif_train.atomic import atomic_write_bytes, atomic_write_text
 from ngif_train.body.body_model import BodyModel
 from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS, POSE_DIM, SkeletonData
-from ngif_train.data.errors import DataError
+from ngif_train.errors import DataError
 
 
 @dataclass(frozen=True)

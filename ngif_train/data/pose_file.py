@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 
 from ngif_train.body.skeleton import NUM_BETAS, POSE_DIM
-from ngif_train.data.errors import DataError
 from ngif_train.data.layout import read_npz
+from ngif_train.errors import DataError
 
 _BODY = 66  # root + 21 body joints; SMPL's two hand joints follow
 

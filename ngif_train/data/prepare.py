@@ -16,10 +16,10 @@ import trimesh
 
 from ngif_train.body.body_model import BodyModel
 from ngif_train.body.skeleton import NUM_BETAS, Skeleton
-from ngif_train.data.errors import DataError
 from ngif_train.data.layout import SubjectDir, read_mesh
 from ngif_train.data.samples import SIGMAS, FrameSamples
 from ngif_train.data.sdf import signed_distance
+from ngif_train.errors import DataError
 from ngif_train.parallel import complete_frames
 
 

@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 
 from ngif_train.atomic import atomic_write_bytes
-from ngif_train.data.errors import DataError
 from ngif_train.data.layout import npz_bytes, read_npz
+from ngif_train.errors import DataError
 
 SIGMAS = (0.01, 0.1)  # metres: the two displacement scales of near-surface samples
 

@@ -21,6 +21,7 @@ import torch
 
 from ngif_train.atomic import atomic_write_bytes
 from ngif_train.body.skeleton import SkeletonData
+from ngif_train.errors import NgifError
 from ngif_train.model.config import ConfigError, ModelConfig, from_dict
 from ngif_train.model.neural_gif import NeuralGIF
 
@@ -28,7 +29,7 @@ FORMAT = "ngif-checkpoint"
 VERSION = 2
 
 
-class CheckpointError(ValueError):
+class CheckpointError(NgifError, ValueError):
     """A missing, unreadable or foreign checkpoint; its message is one line naming the file."""
 
 

@@ -12,10 +12,12 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
+from ngif_train.errors import NgifError
+
 T = TypeVar("T")
 
 
-class ConfigError(ValueError):
+class ConfigError(NgifError, ValueError):
     """A configuration that is malformed or does not fit; its message is one line."""
 
 

@@ -8,7 +8,7 @@ import manifold3d
 import numpy as np
 import trimesh
 
-from ngif_train.data.errors import DataError
+from ngif_train.errors import DataError
 
 
 def body_parts(faces: np.ndarray) -> list[np.ndarray]:

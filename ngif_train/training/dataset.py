@@ -18,10 +18,10 @@ import torch
 
 from ngif_train.body.body_model import BodyModel
 from ngif_train.body.skeleton import Skeleton
-from ngif_train.data.errors import DataError
 from ngif_train.data.layout import SubjectDir
 from ngif_train.data.samples import SIGMAS, FrameSamples
 from ngif_train.data.sdf import signed_distance
+from ngif_train.errors import DataError
 from ngif_train.model.config import ConfigError
 from ngif_train.model.diffused_weights import DiffusedBody
 from ngif_train.model.nearest_weights import NearestBody

@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 import ngif_train
 from ngif_train.atomic import atomic_write_text
+from ngif_train.errors import NgifError
 from ngif_train.model.checkpoint import Checkpoint, ModelInfo, load_checkpoint, save_checkpoint
 from ngif_train.model.config import from_dict, to_dict
 from ngif_train.model.neural_gif import NeuralGIF
@@ -34,7 +35,7 @@ _BOUNDS_FRAMES = 8  # frames whose surface points, un-posed, give the canonical 
 _BOUNDS_PAD = 0.02  # m
 
 
-class TrainingError(ValueError):
+class TrainingError(NgifError, ValueError):
     """A run that cannot start or continue (its message is one line)."""
 
 
