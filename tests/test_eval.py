@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ngif_train.evaluation.ablations import ABLATIONS, ablation_config, variant
 from ngif_train.evaluation.cli import main
+from ngif_train.training.ablations import ABLATIONS, ablation_config, variant
 from ngif_train.training.config import RunConfig, smoke_config
 from ngif_train.training.trainer import open_run
 

@@ -20,10 +20,10 @@ from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
 from ngif_serve.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import evaluate_meshes
+from ngif_train.evaluation.reconstruct import posed_joints, reconstruct, sdf_function
 from ngif_train.model.checkpoint import ModelInfo, load_checkpoint, save_checkpoint
 from ngif_train.model.config import to_dict
 from ngif_train.model.neural_gif import NeuralGIF
-from ngif_train.model.reconstruct import posed_joints, reconstruct, sdf_function
 from ngif_train.training.config import smoke_config
 
 POSE = np.zeros(72)

@@ -19,10 +19,10 @@ from ngif_train.atomic import atomic_write_bytes, atomic_write_text
 from ngif_train.cli_errors import run_cli
 from ngif_train.data.layout import SubjectDir
 from ngif_train.data.pose_file import read_pose_file
-from ngif_train.evaluation.ablations import LABELS, variant
 from ngif_train.evaluation.evaluate import EvalSettings, FrameResult, evaluate_frames, mesh_frame, results_csv
 from ngif_train.evaluation.table import metrics_table
 from ngif_train.model.checkpoint import Checkpoint, load_checkpoint
+from ngif_train.training.ablations import LABELS, variant
 from ngif_train.viz.render import render_views
 
 

@@ -18,9 +18,9 @@ from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
 from ngif_train.atomic import atomic_write_bytes
 from ngif_train.data.layout import SubjectDir
 from ngif_train.evaluation.metrics import MeshMetrics, evaluate_meshes
+from ngif_train.evaluation.reconstruct import Reconstruction, reconstruct
 from ngif_train.model.checkpoint import Checkpoint
-from ngif_train.model.nearest_weights import NearestBody
-from ngif_train.model.reconstruct import Reconstruction, reconstruct
+from ngif_train.training.nearest_weights import NearestBody
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from pathlib import Path
 import torch
 
 from ngif_train.cli_errors import run_cli
-from ngif_train.evaluation.ablations import ABLATIONS, ablation_config
+from ngif_train.training.ablations import ABLATIONS, ablation_config
 from ngif_train.training.config import RunConfig, load_config
 from ngif_train.training.trainer import open_run
 

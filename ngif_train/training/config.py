@@ -20,7 +20,7 @@ class LossWeights:
     sdf: L1 between predicted and true signed distance of the SDF samples and of surface points
     (distance 0); skinning: squared error of f_w's weights on body points, summed over joints;
     skinning_free: the same on every SDF, surface and box sample against the diffused body weights
-    (`ngif_train.model.diffused_weights`: smooth in the space around the body, so the space between
+    (`ngif_train.training.diffused_weights`: smooth in the space around the body, so the space between
     the legs blends both legs and loose clothing un-poses without tearing); canonical: squared
     distance between body points un-posed with f_w's and with the true weights; residual: mean
     square of f_w's residual logits on the skinning prior over every SDF, surface and box sample

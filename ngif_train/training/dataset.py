@@ -23,9 +23,9 @@ from ngif_train.data.samples import SIGMAS, FrameSamples
 from ngif_train.data.sdf import signed_distance
 from ngif_train.errors import DataError
 from ngif_train.model.config import ConfigError
-from ngif_train.model.diffused_weights import DiffusedBody
-from ngif_train.model.nearest_weights import NearestBody
 from ngif_train.training.config import RunConfig, TrainConfig
+from ngif_train.training.diffused_weights import DiffusedBody
+from ngif_train.training.nearest_weights import NearestBody
 
 _FK_TOLERANCE = 1e-4  # m: stored joint transforms vs the body's forward kinematics
 

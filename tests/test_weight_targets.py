@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from ngif_train.body.mannequin import load_mannequin
-from ngif_train.model.diffused_weights import DiffusedBody
-from ngif_train.model.nearest_weights import NearestBody
+from ngif_train.training.diffused_weights import DiffusedBody
+from ngif_train.training.nearest_weights import NearestBody
 
 LEFT_LEG, RIGHT_LEG = [1, 4, 7, 10], [2, 5, 8, 11]  # hip, knee, ankle, foot
 

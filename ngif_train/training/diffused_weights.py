@@ -18,7 +18,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ngif_train.body.body_model import BodyModel
-from ngif_train.model.nearest_weights import NearestBody
+from ngif_train.training.nearest_weights import NearestBody
 
 _CHUNK = 8192
 
