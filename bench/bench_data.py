@@ -15,7 +15,7 @@ import torch
 from yardstick import yardstick_line
 
 from ngif_train.data.prepare import SampleCounts, prepare_subject
-from ngif_train.synth.subject import synthesize_subject
+from ngif_train.data.synthesize import synthesize_subject
 
 
 def main() -> None:

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from ngif_train.data.prepare import SampleCounts, prepare_subject
-from ngif_train.synth.subject import synthesize_subject
+from ngif_train.data.synthesize import synthesize_subject
 
 TINY_MOTIONS = ("walk_00", "test_walk")  # one training and one held-out motion
 TINY_COUNTS = SampleCounts(surface=2000, near=4000, body=1000)

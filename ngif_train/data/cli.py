@@ -83,7 +83,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _synth(args: argparse.Namespace) -> None:
-    from ngif_train.synth.subject import synthesize_subject
+    from ngif_train.data.synthesize import synthesize_subject
 
     if args.frames is not None and args.frames < 1:
         raise ValueError("--frames must be at least 1")

@@ -1,43 +1,19 @@
-"""`ngif-data synth`: a synthetic clothed subject with a watertight ground-truth scan per frame.
-
-Deterministic in (poses, betas, translations, garment, seed). Frames come from the motion
-library (TRAIN_MOTIONS, TEST_MOTIONS and OOD_MOTIONS: whole sequences held out) or from a pose file.
-"""
-
-import time
-from dataclasses import dataclass
-from pathlib import Path
+"""The synthetic subject in one pose: the mannequin wearing a garment, scanned watertight."""
 
 import numpy as np
-import torch
+import trimesh
 
-from ngif_train import __version__
 from ngif_train.body.body_model import BodyModel
-from ngif_train.body.mannequin import load_mannequin
-from ngif_train.data.layout import Split, SubjectDir, SubjectParams
-from ngif_train.data.pose_file import read_pose_file
-from ngif_train.errors import DataError
-from ngif_train.parallel import complete_frames
 from ngif_train.synth.garment import DressStyle, dress_mesh
-from ngif_train.synth.motions import MOTIONS, OOD_MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS, motion_frames
-from ngif_train.synth.scan import body_parts, union_scan
+from ngif_train.synth.scan import union_scan
 from ngif_train.synth.tight_garment import TightStyle, tight_garment
 
 GARMENTS = ("dress", "tight", "none")
 
 
-@dataclass(frozen=True)
-class SynthReport:
-    """What a synth run did."""
-
-    frames: int
-    written: int
-    seconds: float
-
-
 def scan_frame(
     body: BodyModel, parts: list[np.ndarray], pose: np.ndarray, transl: np.ndarray, garment: str, seed: int
-):
+) -> trimesh.Trimesh:
     """The watertight scan (trimesh) of `body` in one pose wearing `garment`."""
     vertices, joints = body.pose(pose, transl)
     garments = []
@@ -46,137 +22,3 @@ def scan_frame(
     elif garment == "tight":
         garments = tight_garment(vertices[0], body.weights, joints[0], pose, TightStyle(), seed)
     return union_scan(vertices[0], body.faces, parts, garments)
-
-
-def frame_params(
-    motions: tuple[str, ...], frames_per_motion: int | None, body: BodyModel
-) -> tuple[SubjectParams, Split]:
-    """Parameters of every frame of the named library motions (each with its own frame count
-    unless `frames_per_motion` is given), and the library's split."""
-    ids, labels, poses, trans = [], [], [], []
-    for name in motions:
-        p, t = motion_frames(name, body.skeleton, body.betas, frames_per_motion)
-        ids += [f"{name}_{k:03d}" for k in range(len(p))]
-        labels += [name] * len(p)
-        poses.append(p)
-        trans.append(t)
-    params = SubjectParams(
-        tuple(ids),
-        tuple(labels),
-        np.concatenate(poses),
-        np.tile(body.betas, (len(ids), 1)),
-        np.concatenate(trans),
-    )
-    split = Split(
-        train=tuple(m for m in motions if m in TRAIN_MOTIONS),
-        test=tuple(m for m in motions if m in TEST_MOTIONS),
-        ood=tuple(m for m in motions if m in OOD_MOTIONS),
-    )
-    return params, split
-
-
-_WORKER: dict = {}
-
-
-def _init_worker(root: str, garment: str, seed: int) -> None:
-    torch.set_num_threads(1)
-    subject = SubjectDir(root)
-    body = subject.read_body()
-    _WORKER.update(
-        subject=subject,
-        body=body,
-        parts=body_parts(body.faces),
-        params=subject.read_params(),
-        garment=garment,
-        seed=seed,
-    )
-
-
-def _synth_one(frame_id: str) -> str:
-    w = _WORKER
-    i = w["params"].index(frame_id)
-    mesh = scan_frame(
-        w["body"], w["parts"], w["params"].poses[i], w["params"].trans[i], w["garment"], w["seed"]
-    )
-    w["subject"].write_scan(frame_id, mesh)
-    return frame_id
-
-
-def _check_same_subject(subject: SubjectDir, params: SubjectParams, garment: str, seed: int) -> None:
-    """Refuse to mix two subjects in one directory (a rerun may only complete the same one)."""
-    if not subject.params_path.is_file():
-        return
-    old = subject.read_params()
-    meta = subject.read_meta() if subject.meta_path.is_file() else {}
-    same = (
-        old.frame_ids == params.frame_ids
-        and np.allclose(old.poses, params.poses)
-        and np.allclose(old.trans, params.trans)
-        and np.allclose(old.betas, params.betas)
-        and meta.get("garment", garment) == garment
-        and meta.get("seed", seed) == seed
-    )
-    if not same:
-        raise DataError(
-            f"{subject.root}: holds a different subject (other frames, garment or seed); "
-            "choose a new --out directory"
-        )
-
-
-def synthesize_subject(
-    root: str | Path,
-    *,
-    motions: tuple[str, ...] | None = None,
-    frames_per_motion: int | None = None,
-    garment: str = "dress",
-    betas: np.ndarray | None = None,
-    poses_file: str | Path | None = None,
-    seed: int = 0,
-    workers: int = 2,
-    progress: bool = True,
-) -> SynthReport:
-    """Write (or complete) a synthetic subject under `root`; frames already written are kept."""
-    if garment not in GARMENTS:
-        raise ValueError(f"unknown garment {garment!r}; choose from {', '.join(GARMENTS)}")
-    start = time.perf_counter()
-    subject = SubjectDir(root)
-    if poses_file is not None:
-        pf = read_pose_file(Path(poses_file))
-        body = load_mannequin(pf.betas if betas is None else betas)
-        n = len(pf.poses)
-        ids = tuple(f"{pf.name}_{k:04d}" for k in range(n))
-        params = SubjectParams(ids, (pf.name,) * n, pf.poses, np.tile(body.betas, (n, 1)), pf.trans)
-        split = Split(train=(), test=(pf.name,))
-    else:
-        names = motions or TRAIN_MOTIONS + TEST_MOTIONS + OOD_MOTIONS
-        unknown = [m for m in names if m not in MOTIONS]
-        if unknown:
-            raise ValueError(f"unknown motion(s) {', '.join(unknown)}; known: {', '.join(MOTIONS)}")
-        body = load_mannequin(betas)
-        params, split = frame_params(tuple(names), frames_per_motion, body)
-    _check_same_subject(subject, params, garment, seed)
-    subject.write_body(body)
-    subject.write_params(params)
-    subject.write_split(split)
-    subject.write_meta(
-        {
-            "name": subject.root.name,
-            "ngif_version": __version__,
-            "body": body.name,
-            "garment": garment,
-            "seed": seed,
-            "source": str(poses_file) if poses_file else "motion library",
-            "frames": len(params),
-        }
-    )
-    written = complete_frames(
-        _synth_one,
-        params.frame_ids,
-        subject.scan_path,
-        workers=workers,
-        desc="synth",
-        initializer=_init_worker,
-        initargs=(str(subject.root), garment, seed),
-        progress=progress,
-    )
-    return SynthReport(frames=len(params), written=written, seconds=time.perf_counter() - start)
