@@ -1,12 +1,16 @@
 """Ablation configs and `ngif-eval` on tiny trained models (its mesher: tests/test_eval_serve_mesh.py)."""
 
 import csv
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from ngif_train.data.layout import SubjectDir, read_mesh
 from ngif_train.evaluation.cli import main
+from ngif_train.evaluation.evaluate import EvalSettings
+from ngif_train.evaluation.metrics import evaluate_meshes
 from ngif_train.training.ablations import ABLATIONS, ablation_config, variant
 from ngif_train.training.config import RunConfig, smoke_config
 from ngif_train.training.trainer import open_run
@@ -63,8 +67,18 @@ def test_eval_cli_writes_tables_meshes_and_renders(
     with open(out / "full" / "metrics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [r["frame"] for r in rows] == ["test_walk_000", "test_walk_001"]
-    assert all(0.0 <= float(r["iou"]) <= 1.0 for r in rows)
-    assert all(0.0 <= float(r["ghost_pct"]) <= 100.0 and float(r["ghost_components"]) >= 0 for r in rows)
+    # the table scores the mesh it wrote, against that frame's scan, with the default settings
+    settings = EvalSettings()
+    rescored = evaluate_meshes(
+        read_mesh(out / "full" / "meshes" / "test_walk_001.ply"),
+        SubjectDir(tiny_subject).read_scan("test_walk_001"),
+        n_surface=settings.n_surface,
+        n_volume=settings.n_volume,
+        fscore_threshold=settings.fscore_threshold,
+        seed=settings.seed,
+    )
+    for name, value in asdict(rescored).items():
+        assert float(rows[1][name]) == pytest.approx(value, rel=1e-5), name
     assert (out / "full" / "meshes" / "test_walk_000.ply").is_file()
     assert (out / "a" / "meshes" / "test_walk_001.ply").is_file()
     assert len(list((out / "renders").glob("*.png"))) == 1

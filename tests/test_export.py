@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from ngif_export.metadata import file_sha256, read_metadata
-from ngif_export.parity import check_parity, parity_poses, session
+from ngif_export.parity import ParityError, check_parity, parity_poses, session
 from ngif_export.triton import graph_signature, parse_config
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.training.config import smoke_config
@@ -53,7 +53,15 @@ def test_parity_with_torch_on_many_points_and_poses(exported, trained: Path) -> 
     report = check_parity(exported[0], load_checkpoint(trained), points_per_pose=10_000, seed=1)
     assert report.points_per_pose >= 10_000
     assert sum(share < 0.1 for share in report.ill_conditioned.values()) >= 5  # ≥ 5 poses compared in full
-    assert report.max_sdf_error <= 1e-4 and report.max_normal_angle_deg <= 0.1
+
+
+def test_parity_check_catches_a_graph_that_disagrees(exported, trained: Path) -> None:
+    """The check `ngif-export` relies on: a torch model 1 mm off the graph's SDF fails it."""
+    checkpoint = load_checkpoint(trained)
+    with torch.no_grad():
+        checkpoint.model.sdf_net.mlp.out.bias += 1e-3
+    with pytest.raises(ParityError, match="graph disagrees with the torch model"):
+        check_parity(exported[0], checkpoint, points_per_pose=1000)
 
 
 @pytest.mark.parametrize("n", [1, 7, 100_000])

@@ -1,6 +1,7 @@
 """Typed configs: JSON round trip, strict parsing, consistency checks, FLOPs of the default model."""
 
 import json
+from dataclasses import replace
 
 import pytest
 import torch
@@ -10,7 +11,7 @@ from ngif_train.body.mannequin import load_mannequin
 from ngif_train.model.config import ConfigError, ModelConfig, from_dict
 from ngif_train.model.flops import count_flops
 from ngif_train.model.neural_gif import NeuralGIF
-from ngif_train.training.config import RunConfig, check_config, load_config
+from ngif_train.training.config import LossWeights, RunConfig, check_config, load_config
 
 
 def test_run_config_json_round_trip_and_partial_override(tmp_path) -> None:
@@ -48,8 +49,41 @@ def test_nan_in_config_is_rejected() -> None:
         from_dict(ModelConfig, {"base_frequency": float("nan")})
 
 
-def test_default_config_is_consistent() -> None:
-    check_config(RunConfig())
+def _stage(i: int, **changes) -> RunConfig:
+    """The default run config with stage `i` changed."""
+    config = RunConfig()
+    stages = list(config.train.stages)
+    stages[i] = replace(stages[i], **changes)
+    return replace(config, train=replace(config.train, stages=tuple(stages)))
+
+
+def _train(**changes) -> RunConfig:
+    config = RunConfig()
+    return replace(config, train=replace(config.train, **changes))
+
+
+ONE_CHANGE = {
+    "no steps": (_stage(0, steps=0), "steps must be ≥ 1"),
+    "lr rises": (_stage(0, lr_final=1.0), "lr_final ≤ lr"),
+    "unknown network": (_stage(0, train=("skinning", "colour")), "unknown network(s) colour"),
+    "no loss": (_stage(3, losses=LossWeights(displacement=1.0)), "no loss term has a positive weight"),
+    "no prior": (replace(RunConfig(), model=replace(ModelConfig(), skinning_prior=None)), "skinning prior"),
+    "no skinning net": (
+        replace(_stage(0, train=("sdf",)), model=replace(ModelConfig(), skinning=None)),
+        "skinning losses need the skinning network",
+    ),
+    "no frames": (_train(frames_per_step=0), "frames_per_step must be ≥ 1"),
+    "near fraction": (_train(near_fraction=1.5), "near_fraction must be in [0, 1]"),
+}
+
+
+@pytest.mark.parametrize("name", ONE_CHANGE)
+def test_the_default_config_passes_and_each_check_rejects_one_change(name: str) -> None:
+    check_config(RunConfig())  # the baseline each case changes in one place
+    config, message = ONE_CHANGE[name]
+    with pytest.raises(ConfigError) as err:
+        check_config(config)
+    assert message in str(err.value) and "\n" not in str(err.value)
 
 
 def test_default_sdf_path_is_under_half_a_mflop_and_matches_a_flop_counter() -> None:
