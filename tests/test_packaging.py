@@ -3,8 +3,10 @@
 import subprocess
 import sys
 import tomllib
+from importlib.metadata import version
 from pathlib import Path
 
+from packaging.requirements import Requirement
 from setuptools import find_packages
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,5 +35,11 @@ def test_export_folder_imports_as_ngif_export() -> None:
 def test_server_dependencies_exclude_torch() -> None:
     deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
     assert not [d for d in deps if d.lower().startswith("torch")]
+
+
+def test_training_runs_the_torch_it_pins() -> None:
+    """The train extra pins one torch build exactly, and this environment has that build."""
     train = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]["train"]
-    assert "torch==2.13.0" in train
+    (torch,) = [r for r in map(Requirement, train) if r.name == "torch"]
+    assert [s.operator for s in torch.specifier] == ["=="]
+    assert torch.specifier.contains(version("torch")), (str(torch), version("torch"))

@@ -24,6 +24,17 @@ JOINT_NAMES = [
     "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
     "left_hand", "right_hand",
 ]  # fmt: skip
+# as the exporter writes them (test_serve_fake_model.py compares with the bundled export)
+CONVENTIONS = {
+    "units": "metres",
+    "up": "+y",
+    "facing": "+z in the zero pose",
+    "pose": "72 SMPL axis-angle values (radians), 24 joints in SMPL order, root first",
+    "betas": "10 shape coefficients",
+    "transl": "3, added to the root joint (metres)",
+    "sdf": "signed distance in metres, negative inside",
+    "normals": "posed world space, unit length",
+}
 PARENTS = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21]
 REST = [
     (0, 0.93, 0), (0.09, 0.84, 0), (-0.09, 0.84, 0), (0, 1.04, -0.01), (0.10, 0.48, 0),
@@ -236,12 +247,12 @@ def build_fake_model(
         "ngif.format": "1",
         "ngif.config": json.dumps({"fake": True, "mlp_width": mlp_width, "mlp_layers": mlp_layers}),
         "ngif.checkpoint_sha256": "0" * 64,
-        "ngif.conventions": json.dumps(
-            {"units": "m", "up": "y", "pose": "smpl_axis_angle_72_root_first_rad", "sdf": "negative_inside"}
-        ),
+        "ngif.conventions": json.dumps(CONVENTIONS, sort_keys=True),
         "ngif.joint_names": json.dumps(JOINT_NAMES),
         "ngif.canonical_bounds": json.dumps([(rest.min(0) - 0.15).tolist(), (rest.max(0) + 0.15).tolist()]),
         "ngif.bounds_margin": str(BOUNDS_MARGIN_M),
+        "ngif.default_betas": json.dumps([0.0] * 10),
+        "ngif.outputs": json.dumps(["sdf", "normals", "joints"]),
         # as real exports record it: the training data by absolute path (the server names it only)
         "ngif.provenance": json.dumps({"data": "/home/trainer/runs/fake-data", "subject": "fake"}),
     }

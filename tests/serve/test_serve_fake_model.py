@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 import pytest
-from fake_model import JOINT_NAMES
 
 from ngif_serve.model_file import read_model
+from ngif_serve.settings import default_model_path
 
 
 @pytest.fixture(scope="module")
@@ -35,13 +35,18 @@ def run(
 def test_contract_and_metadata(fake_model: Path) -> None:
     _, info = read_model(fake_model)  # raises on any contract break
     meta = info.metadata
-    assert meta["ngif.format"] == "1"
-    assert meta["ngif.joint_names"] == JOINT_NAMES
-    assert meta["ngif.conventions"]["units"] == "m"
     lo, hi = meta["ngif.canonical_bounds"]
     assert all(a < b for a, b in zip(lo, hi, strict=True))
     assert info.bounds_margin > 0
     json.loads(json.dumps(meta))  # all JSON-serialisable
+
+
+def test_metadata_is_a_real_exports(fake_model: Path) -> None:
+    """The same keys as the bundled model's (made by ngif-export), and the same fixed values."""
+    fake, real = read_model(fake_model)[1].metadata, read_model(default_model_path())[1].metadata
+    assert fake.keys() == real.keys()
+    for key in ("ngif.format", "ngif.conventions", "ngif.joint_names", "ngif.outputs"):
+        assert fake[key] == real[key], key
 
 
 def test_sdf_sign_normals_unit(session: ort.InferenceSession) -> None:

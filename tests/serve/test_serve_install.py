@@ -7,11 +7,17 @@ import re
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import pytest
 from fake_model import POSES
+from packaging.specifiers import SpecifierSet
 from serve_helpers import REPO, ServerProcess, animate
+
+from ngif_serve.cli import build_parser
+from ngif_serve.settings import Settings
 
 DOCKERFILE = (REPO / "Dockerfile").read_text()
 RUNTIME_STAGE = DOCKERFILE.split("AS viewer", 1)[1].split("\nFROM ", 1)[1]
@@ -23,15 +29,28 @@ def instructions(stage: str, keyword: str) -> list[str]:
     return [line.split(None, 1)[1] for line in joined.splitlines() if line.startswith(keyword + " ")]
 
 
+def _healthcheck() -> list[str]:
+    """The HEALTHCHECK's command (exec form)."""
+    (health,) = instructions(RUNTIME_STAGE, "HEALTHCHECK")
+    return json.loads(health.split("CMD ", 1)[1])
+
+
 def test_dockerfile_conventions() -> None:
-    assert RUNTIME_STAGE.startswith("python:3.11-slim")
-    assert "torch" not in DOCKERFILE.replace("no torch", "")
+    """The image runs a Python the package supports, as a non-root user; it starts the server on all
+    interfaces at the port it exposes, and health-checks that port."""
+    python = re.match(r"python:(\d+\.\d+)", RUNTIME_STAGE).group(1)
+    requires = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["requires-python"]
+    assert SpecifierSet(requires).contains(f"{python}.0"), (python, requires)
     (user,) = instructions(RUNTIME_STAGE, "USER")
     assert user not in ("root", "0")
-    (health,) = instructions(RUNTIME_STAGE, "HEALTHCHECK")
-    assert "/v2/health/live" in health and "CMD [" in health
+    (port,) = instructions(RUNTIME_STAGE, "EXPOSE")
     (cmd,) = instructions(RUNTIME_STAGE, "CMD")
-    assert json.loads(cmd)[:3] == ["python", "-m", "ngif_serve"]  # exec form
+    argv = json.loads(cmd)  # exec form: the server gets SIGTERM itself
+    assert argv[:3] == ["python", "-m", "ngif_serve"]
+    settings = Settings(**vars(build_parser().parse_args(argv[3:])))
+    assert settings.host == "0.0.0.0" and settings.port == int(port)
+    (url,) = re.findall(r"http://[^'\"]+", " ".join(_healthcheck()))
+    assert urlsplit(url).port == int(port)
     ignored = (REPO / ".dockerignore").read_text().split()
     assert {"**/.git", "**/.venv", "tests"} <= set(ignored)
 
@@ -67,11 +86,15 @@ def test_docker_install_steps_give_a_working_server(fake_model: Path, tmp_path: 
         [python, "-c", probe], capture_output=True, text=True, check=True, cwd=tmp_path
     ).stdout.split()
     assert no_torch == "True" and origin.startswith(str(venv))
-    args = json.loads(instructions(RUNTIME_STAGE, "CMD")[0])[3:]
-    assert args == ["--host", "0.0.0.0", "--port", "8000"]  # ServerProcess binds loopback and a free port
+    # ServerProcess binds loopback and a free port instead of the CMD's 0.0.0.0:8000
     srv = ServerProcess(tmp_path, "--model", str(fake_model), python=python, cwd=tmp_path)
     try:
         reply = animate(srv.port, POSES["a_pose"], resolution=64)
         assert reply.status == 200 and reply.headers["content-type"] == "model/gltf-binary"
+        (port,) = instructions(RUNTIME_STAGE, "EXPOSE")
+        probe = [
+            str(python) if a == "python" else a.replace(f":{port}/", f":{srv.port}/") for a in _healthcheck()
+        ]
+        assert subprocess.run(probe, capture_output=True, timeout=30).returncode == 0
     finally:
         srv.stop()

@@ -13,6 +13,7 @@ import pytest
 from fake_model import build_fake_model
 from serve_helpers import HOST, REPO, ServerProcess, call
 
+from ngif_serve.cli import build_parser
 from ngif_serve.settings import Settings
 
 
@@ -62,18 +63,35 @@ def test_broken_model_is_live_not_ready_with_one_clear_log_line(kind: str, tmp_p
         srv.stop()
 
 
-def test_help_lists_every_setting() -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "ngif_serve", "--help"],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=60,
-    ).stdout
-    for field in fields(Settings):
-        assert "--" + field.name.replace("_", "-") in out
-    assert "ngif-serve" in out
+# A value other than the default for each setting, as typed on the command line and as parsed.
+FLAG_VALUES = {
+    "model": ("m.onnx", Path("m.onnx")),
+    "host": ("0.0.0.0", "0.0.0.0"),
+    "port": ("0", 0),
+    "max_inflight": ("3", 3),
+    "max_queue": ("0", 0),
+    "deadline_s": ("2.5", 2.5),
+    "retry_after_s": ("7", 7),
+    "max_body_bytes": ("100", 100),
+    "max_resolution": ("512", 512),
+    "threads": ("997", 997),
+    "chunk_points": ("4096", 4096),
+    "band_lipschitz": ("3", 3.0),
+    "fine_band_lipschitz": ("2", 2.0),
+    "warmup_resolution": ("64", 64),
+    "graceful_timeout_s": ("0.5", 0.5),
+    "log_level": ("debug", "debug"),
+}
+
+
+def test_each_flag_sets_its_setting() -> None:
+    assert set(FLAG_VALUES) == {f.name for f in fields(Settings)}, "give each new setting a case"
+    argv = [arg for name, (text, _) in FLAG_VALUES.items() for arg in ("--" + name.replace("_", "-"), text)]
+    settings = Settings(**vars(build_parser().parse_args(argv)))
+    assert {name: getattr(settings, name) for name in FLAG_VALUES} == {
+        name: value for name, (_, value) in FLAG_VALUES.items()
+    }
+    assert all(getattr(Settings(), name) != value for name, (_, value) in FLAG_VALUES.items())
 
 
 def _serve_cli(*args: str) -> subprocess.CompletedProcess:
@@ -132,6 +150,7 @@ for m in pkgutil.walk_packages(ngif_serve.__path__, "ngif_serve."):
         importlib.import_module(m.name)
 from pathlib import Path
 from ngif_serve.app import create_app
+from ngif_serve.cli import build_parser
 from ngif_serve.settings import Settings
 from ngif_serve.state import ServerState
 state = ServerState(Settings(model=Path({str(fake_model)!r}), warmup_resolution=32))
