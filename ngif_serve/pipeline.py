@@ -1,7 +1,7 @@
 """One animation: pose → joints → tight grid → narrow-band SDF → marching cubes → normals → GLB.
 
 ``extract`` (grid → mesh → unit normals) is the one mesher: the server's ``animate`` and
-``ngif-eval`` (``ngif_train.model.reconstruct``, with torch callables) both call it.
+``ngif-eval`` (``ngif_train.evaluation.reconstruct``, with torch callables) both call it.
 """
 
 from __future__ import annotations
