@@ -32,8 +32,10 @@ def _integral(value: object) -> object:
     return int(value) if isinstance(value, float) and value.is_integer() else value
 
 
+# The Field before the validator: the other way round pydantic publishes ``ge``/``le`` in place of
+# ``minimum``/``maximum``, so the schema would have no lower bound.
 Resolution = Annotated[
-    int, BeforeValidator(_integral), Field(strict=True, ge=MIN_RESOLUTION, le=MAX_RESOLUTION)
+    int, Field(strict=True, ge=MIN_RESOLUTION, le=MAX_RESOLUTION), BeforeValidator(_integral)
 ]
 
 

@@ -140,6 +140,7 @@ def test_openapi_publishes_the_resolution_cap_in_force(
 ) -> None:
     default = _resolution_schema(server.port)
     assert default["type"] == "integer" and default["maximum"] == 256 and default["default"] == 256
+    assert default["minimum"] == 32 and not {"ge", "le"} & set(default)  # JSON Schema's keywords only
     srv = ServerProcess(tmp_path, "--model", str(fake_model), "--max-resolution", "96")
     try:
         capped = _resolution_schema(srv.port)
