@@ -80,8 +80,9 @@ class ServerProcess:
         wait_ready: bool = True,
         python: Path | str = sys.executable,
         cwd: Path = REPO,
+        port: int | None = None,
     ) -> None:
-        self.port = free_port()
+        self.port = port or free_port()
         self.log_path = tmp / f"server-{self.port}.log"
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         cmd = [str(python), "-m", "ngif_serve", "--host", HOST, "--port", str(self.port), *args]
