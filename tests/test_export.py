@@ -2,9 +2,11 @@
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -185,3 +187,29 @@ def test_a_later_run_removes_stale_temporaries_of_its_output(trained: Path, tmp_
     r = _export(trained, out, "--sdf-only", "--parity-points", "200")
     assert r.returncode == 0, r.stderr
     assert sorted(tmp_path.iterdir()) == sorted([out, *others])
+
+
+@pytest.mark.parametrize("when", ["tracing", "writing or checking"])
+def test_kill_9_mid_export_leaves_the_previous_output_whole(
+    exported, trained: Path, tmp_path: Path, when: str
+) -> None:
+    """kill -9 while the temporary is still empty (tracing) or once it has bytes: `model.onnx` keeps
+    the previous export's bytes and nothing else takes a final name. The next run removes the
+    temporary left behind (test_a_later_run_removes_stale_temporaries_of_its_output)."""
+    out = tmp_path / "model.onnx"
+    previous = exported[0].read_bytes()
+    out.write_bytes(previous)
+    exe = Path(sys.executable).with_name("ngif-export")
+    proc = subprocess.Popen([str(exe), str(trained), str(out)], stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while proc.poll() is None and time.monotonic() < deadline:
+        temporaries = list(tmp_path.glob(".model.*.tmp.onnx"))
+        if temporaries and (when == "tracing" or temporaries[0].stat().st_size > 0):
+            break
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    assert proc.wait(30) == -signal.SIGKILL, "the export finished before it could be killed"
+    assert out.read_bytes() == previous
+    assert [p.name for p in tmp_path.iterdir() if not p.name.startswith(".")] == ["model.onnx"]
+    (left,) = tmp_path.glob(".model.*.tmp.onnx")
+    assert when == "tracing" or left.stat().st_size > 0
