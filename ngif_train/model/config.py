@@ -80,7 +80,9 @@ class ModelConfig:
     normals: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=3, octaves=6))
     shape_displacement: NetConfig | None = None
     skinning_parts: bool = False  # f_w is 24 per-joint MLPs of the point in their joint's frame
-    skinning_prior: PriorConfig | None = field(default_factory=PriorConfig)
+    skinning_prior: PriorConfig | None = field(
+        default_factory=lambda: PriorConfig(floor=0.005, spread=0.1, anchors=1024)
+    )
     pose_chain: bool = True  # w∘θ weighs each joint by the point's weight on it and on its descendants
     cycle_gate: float | None = 0.1  # m: sdf ≥ (cycle distance − this) (needs the skinning prior)
     base_frequency: float = math.pi  # rad/m of the lowest octave
