@@ -1,7 +1,7 @@
 """Typed configuration of the Neural-GIF networks, with strict JSON-friendly (de)serialisation.
 
 Default sizes are chosen for CPU serving (docs/model.md): a grid SDF query runs the skinning
-prior, f_w, f_def and f_CSDF at ≈ 0.42 MFLOP per point (`ngif_train.model.flops`); the normal net
+prior, f_w, f_def and f_CSDF at ≈ 0.47 MFLOP per point (`ngif_train.model.flops`); the normal net
 runs only on mesh vertices.
 """
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import io
-import math
 from pathlib import Path
 
 import numpy as np
@@ -60,8 +59,6 @@ def test_sparse_equals_dense_at_256_on_the_real_model(runtime: ModelRuntime) -> 
     assert 257**3 / field.queries >= 30
     np.testing.assert_array_equal(sparse.faces, dense.faces)
     np.testing.assert_allclose(sparse.vertices, dense.vertices, atol=1e-6)
-    plain = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz, steep_slope=math.inf)
-    assert components(extract_mesh(plan, plain.values, plain.cell_mask)) < components(dense)  # rule needed
 
 
 @pytest.mark.slow

@@ -6,6 +6,7 @@ mesh IoU ≥ 0.999 and implies the same connected components; components are cou
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from ngif_serve.grid import GridPlan, plan_grid
 from ngif_serve.meshing import EmptySurfaceError, Mesh, extract_mesh
 from ngif_serve.model_file import read_model
 from ngif_serve.runtime import Body, ModelRuntime
+from ngif_serve.settings import Settings
 
 
 @pytest.fixture(scope="module")
@@ -102,6 +104,27 @@ def test_sparse_equals_dense_at_256(runtime: ModelRuntime) -> None:
     sparse, dense = extract_mesh(plan, field.values, field.cell_mask), dense_mesh(plan, sdf)
     np.testing.assert_array_equal(sparse.faces, dense.faces)  # identical meshes: IoU 1, same components
     np.testing.assert_allclose(sparse.vertices, dense.vertices, atol=1e-6)
+
+
+@pytest.mark.parametrize(("slope", "radius"), [(1.8, 0.004), (3.0, 0.008)])
+def test_steep_cells_keep_the_coarse_bound(slope: float, radius: float) -> None:
+    """A small speck steeper than the finest level's bound (a learned SDF's spurious fragment):
+    the served extraction keeps it, as the dense grid does; without the steep-cell rule the
+    finest level's tight bound culls it."""
+
+    def sdf(p: np.ndarray) -> np.ndarray:
+        sphere = np.linalg.norm(p, axis=1) - 0.2
+        speck = slope * (np.linalg.norm(p - np.array([0.31, 0.013, 0.007]), axis=1) - radius)
+        return np.minimum(sphere, speck).astype(np.float32)
+
+    plan = plan_grid(np.array([[-0.3, -0.3, -0.3], [0.3, 0.3, 0.3]]), 0.1, 128)
+    settings = Settings()
+    served = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz)
+    plain = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz, steep_slope=math.inf)
+    dense = dense_mesh(plan, sdf)
+    assert components(dense) == 2
+    assert components(extract_mesh(plan, served.values, served.cell_mask)) == 2
+    assert components(extract_mesh(plan, plain.values, plain.cell_mask)) == 1
 
 
 def test_no_surface_raises_empty_surface() -> None:
