@@ -81,6 +81,12 @@ FLAG_VALUES = {
     "warmup_resolution": ("64", 64),
     "graceful_timeout_s": ("0.5", 0.5),
     "log_level": ("debug", "debug"),
+    "max_faces": ("1000", 1000),
+    "header_timeout_s": ("1.5", 1.5),
+    "body_timeout_s": ("2.5", 2.5),
+    "keep_alive_s": ("9", 9),
+    "max_connections": ("64", 64),
+    "drain_s": ("4.5", 4.5),
 }
 
 
