@@ -141,7 +141,7 @@ async def animate_endpoint(request: Request) -> Response:
     timer = StageTimer()
     client = asyncio.create_task(_watch_client(request, deadline))
     try:
-        async with state.admission.slot(deadline.remaining(), client):
+        async with state.admission.slot(deadline.remaining(), client, cost=(req.resolution / 256) ** 2):
             timer.add("queue", time.perf_counter() - start)
             result = await _run(state, req, deadline, timer)
     except OverloadedError as exc:

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import asyncio
 import signal
 import threading
 import time
 from pathlib import Path
 
+import pytest
 from fake_model import POSES
 from serve_helpers import Reply, ServerProcess, animate, call
+
+from ngif_serve.admission import Admission, OverloadedError
 
 
 def in_background(port: int, resolution: int) -> tuple[threading.Thread, list[Reply]]:
@@ -118,3 +122,36 @@ def test_not_ready_animate_is_503(tmp_path: Path) -> None:
         assert call(srv.port, "GET", "/v2/models/ngif").status == 503
     finally:
         srv.stop()
+
+
+def test_a_request_that_would_wait_past_its_deadline_is_refused_at_once() -> None:
+    """Once a hold has been timed, a request whose expected wait (the work ahead of it and its own,
+    times the measured seconds per unit of cost, plus a margin) passes its deadline is a 503 at
+    once, not a 504 later;
+    a cheap one behind the same queue is still admitted."""
+
+    async def scenario() -> None:
+        admission = Admission(1, 8)
+        never = asyncio.get_running_loop().create_future()
+
+        async def hold(seconds: float, timeout: float = 10.0, cost: float = 1.0) -> None:
+            async with admission.slot(timeout, never, cost):
+                await asyncio.sleep(seconds)
+
+        assert admission.expected_wait(1.0) is None
+        await hold(0.2)  # learns ≈ 0.2 s per unit of cost
+        assert admission.seconds_per_cost is not None and 0.15 < admission.seconds_per_cost < 0.35
+        running = asyncio.create_task(hold(0.3))
+        while admission.inflight == 0:
+            await asyncio.sleep(0)
+        queued = asyncio.create_task(hold(0.01, timeout=0.8))  # ≈ 1.25 · 0.2 · (1 + 1) s: fits
+        while admission.queued == 0:
+            await asyncio.sleep(0)
+        start = time.perf_counter()
+        with pytest.raises(OverloadedError, match="past the deadline"):
+            await hold(0.01, timeout=0.8, cost=2.0)  # ≈ 1.25 · 0.2 · (2 + 2) s: it would not
+        assert time.perf_counter() - start < 0.05
+        await asyncio.gather(running, queued, hold(0.01, timeout=0.8, cost=0.01))
+        assert admission.idle
+
+    asyncio.run(scenario())
