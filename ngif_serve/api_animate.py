@@ -102,7 +102,7 @@ def _headers(result: Animation, timer: StageTimer) -> dict[str, str]:
 
 async def _run(state: ServerState, req: AnimateRequest, deadline: Deadline, timer: StageTimer) -> Animation:
     assert state.runtime is not None
-    body = Body.of(req.pose, req.padded_betas(), req.transl)
+    body = Body.of(req.pose, req.padded_betas(state.runtime.info.default_betas), req.transl)
     work = partial(
         animate,
         state.runtime,

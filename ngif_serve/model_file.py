@@ -17,6 +17,7 @@ from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, Run, digest_problem,
 INPUTS = {"points": ["N", 3], "pose": [72], "betas": [10], "transl": [3]}
 OUTPUTS = {"sdf": ["N"], "normals": ["N", 3], "joints": [24, 3]}
 JSON_KEYS = ("ngif.config", "ngif.conventions", "ngif.joint_names", "ngif.canonical_bounds")
+DEFAULT_BETAS_KEY = "ngif.default_betas"  # optional: older files lack it
 REQUIRED_KEYS = ("ngif.version", "ngif.format", "ngif.checkpoint_sha256", "ngif.bounds_margin", *JSON_KEYS)
 
 
@@ -33,6 +34,7 @@ class ModelInfo:
     version: str
     bounds_margin: float
     joint_names: list[str]
+    default_betas: list[float]  # the subject's (``ngif.default_betas``; zeros when absent)
     metadata: dict[str, Any]  # the ngif.* properties, JSON ones parsed
 
 
@@ -57,6 +59,19 @@ def _check_io(values: list[onnx.ValueInfoProto], expected: dict[str, list], kind
             raise ModelError(f"{kind} '{name}' has shape {got}, expected {dims}")
 
 
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _default_betas(meta: dict[str, Any]) -> list[float]:
+    """``ngif.default_betas`` (parsed) as 10 finite numbers; zeros when the key is absent."""
+    betas = meta.get(DEFAULT_BETAS_KEY, [0.0] * 10)
+    numbers = isinstance(betas, list) and len(betas) == 10 and all(_is_number(b) for b in betas)
+    if not numbers:
+        raise ModelError("ngif.default_betas must be a JSON list of 10 finite numbers")
+    return [float(b) for b in betas]
+
+
 def _metadata(model: onnx.ModelProto) -> tuple[dict[str, Any], float]:
     props = {p.key: p.value for p in model.metadata_props}
     absent = [k for k in REQUIRED_KEYS if k not in props]
@@ -66,7 +81,7 @@ def _metadata(model: onnx.ModelProto) -> tuple[dict[str, Any], float]:
         raise ModelError(f"unsupported ngif.format {props['ngif.format']!r} (this server reads '1')")
     meta: dict[str, Any] = {k: v for k, v in props.items() if k.startswith("ngif.")}
     try:
-        for key in (*JSON_KEYS, REFERENCE_KEY):
+        for key in (*JSON_KEYS, DEFAULT_BETAS_KEY, REFERENCE_KEY):
             if key in props:
                 meta[key] = json.loads(props[key])
         margin = float(props["ngif.bounds_margin"])
@@ -111,6 +126,7 @@ def _read(path: Path) -> tuple[onnx.ModelProto, ModelInfo]:
         version=str(meta["ngif.version"]),
         bounds_margin=margin,
         joint_names=list(meta["ngif.joint_names"]),
+        default_betas=_default_betas(meta),
         metadata=meta,
     )
     return model, info

@@ -64,7 +64,9 @@ class AnimateRequest(BaseModel):
         description="SMPL axis-angle pose: 72 numbers, or 24 × 3 (root orientation first), each in [-2π, 2π]."
     )
     betas: Annotated[list[Beta], Field(max_length=10)] = Field(
-        default_factory=list, description="Shape coefficients (up to 10, zero-padded), each in [-5, 5]."
+        default_factory=list,
+        description="Shape coefficients (up to 10, zero-padded), each in [-5, 5]; "
+        "absent: the model's subject's (ngif.default_betas).",
     )
     transl: Annotated[list[Metre], Field(min_length=3, max_length=3)] = Field(
         default_factory=lambda: [0.0, 0.0, 0.0], description="Root translation in metres, each in [-10, 10]."
@@ -84,8 +86,10 @@ class AnimateRequest(BaseModel):
             return self
         return self.model_copy(update={"resolution": max_resolution})
 
-    def padded_betas(self) -> list[float]:
-        """The betas zero-padded to 10."""
+    def padded_betas(self, default: list[float]) -> list[float]:
+        """The betas zero-padded to 10; ``default`` (the model's subject's) when the request has none."""
+        if "betas" not in self.model_fields_set:
+            return list(default)
         return list(self.betas) + [0.0] * (10 - len(self.betas))
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import onnx
@@ -192,9 +193,13 @@ def _mlp(g: _Graph, points: str, width: int, layers: int, out_dim: int, seed: in
 
 
 def build_fake_model(
-    mlp_width: int = 0, mlp_layers: int = 0, normal_mlp_layers: int | None = None
+    mlp_width: int = 0,
+    mlp_layers: int = 0,
+    normal_mlp_layers: int | None = None,
+    default_betas: tuple[float, ...] = (0.0,) * 10,
 ) -> onnx.ModelProto:
-    """Build the fake model; ``mlp_width > 0`` adds network-like cost to both branches."""
+    """Build the fake model; ``mlp_width > 0`` adds network-like cost to both branches;
+    ``default_betas`` is the subject's shape its metadata records."""
     g = _Graph()
     cap_a = g.const([a for a, _, _ in CAPSULES], np.int64)
     cap_b = g.const([b for _, b, _ in CAPSULES], np.int64)
@@ -255,7 +260,7 @@ def build_fake_model(
         "ngif.joint_names": json.dumps(JOINT_NAMES),
         "ngif.canonical_bounds": json.dumps([(rest.min(0) - 0.15).tolist(), (rest.max(0) + 0.15).tolist()]),
         "ngif.bounds_margin": str(BOUNDS_MARGIN_M),
-        "ngif.default_betas": json.dumps([0.0] * 10),
+        "ngif.default_betas": json.dumps([float(b) for b in default_betas]),
         "ngif.outputs": json.dumps(["sdf", "normals", "joints"]),
         # as real exports record it: the training data by absolute path (the server names it only)
         "ngif.provenance": json.dumps({"data": "/home/trainer/runs/fake-data", "subject": "fake"}),
@@ -266,12 +271,12 @@ def build_fake_model(
         return dict(zip(["sdf", "normals"], session.run(["sdf", "normals"], feeds), strict=True))
 
     bounds = json.loads(meta["ngif.canonical_bounds"])
-    helper.set_model_props(model, meta | integrity_metadata(model, run, bounds, np.zeros(10)))
+    helper.set_model_props(model, meta | integrity_metadata(model, run, bounds, default_betas))
     onnx.checker.check_model(model, full_check=True)
     return model
 
 
-def write_fake_model(path: Path, **kwargs: int) -> Path:
+def write_fake_model(path: Path, **kwargs: Any) -> Path:
     """Build the fake model and save it to ``path``."""
     onnx.save(build_fake_model(**kwargs), str(path))
     return path

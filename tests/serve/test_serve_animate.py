@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from fake_model import POSES
+from fake_model import POSES, write_fake_model
 from serve_helpers import ServerProcess, animate, call, validate_glb
 
 STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
@@ -150,3 +150,19 @@ def test_openapi_publishes_the_resolution_cap_in_force(
         assert animate(srv.port, POSES["walk"], resolution=128).status == 422
     finally:
         srv.stop()
+
+
+def test_absent_betas_are_the_subjects(model_dir: Path, tmp_path: Path) -> None:
+    """A request without betas gets the model's ``ngif.default_betas``, not zeros."""
+    subject = (1.5, -2.0) + (0.0,) * 8  # the fake's height and girth
+    model = write_fake_model(model_dir / "subject.onnx", default_betas=subject)
+    proc = ServerProcess(tmp_path, "--model", str(model))
+    try:
+        absent, given, zero = (
+            animate(proc.port, POSES["a_pose"], resolution=64, **betas)
+            for betas in ({}, {"betas": list(subject)}, {"betas": []})
+        )
+    finally:
+        proc.stop()
+    assert absent.status == given.status == zero.status == 200
+    assert absent.body == given.body != zero.body

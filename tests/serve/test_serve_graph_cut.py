@@ -8,7 +8,8 @@ import numpy as np
 import onnx
 import onnxruntime as ort
 import pytest
-from fake_model import build_fake_model
+from fake_model import build_fake_model, write_fake_model
+from serve_helpers import without_metadata
 
 from ngif_serve.graph_cut import prune_to_outputs
 from ngif_serve.model_file import ModelError, read_model
@@ -64,3 +65,16 @@ def test_contract_violations_are_reported(tmp_path: Path) -> None:
         read_model(tmp_path / "junk.onnx")
     with pytest.raises(ModelError, match="cannot read model file"):
         read_model(tmp_path / "absent.onnx")
+
+
+def test_default_betas_are_read_and_checked(tmp_path: Path) -> None:
+    subject = (0.5,) * 10
+    write_fake_model(tmp_path / "subject.onnx", default_betas=subject)
+    assert read_model(tmp_path / "subject.onnx")[1].default_betas == list(subject)
+    without_metadata(tmp_path / "subject.onnx", tmp_path / "old.onnx", "ngif.default_betas")
+    assert read_model(tmp_path / "old.onnx")[1].default_betas == [0.0] * 10  # files from before the key
+    model = onnx.load(str(tmp_path / "subject.onnx"))
+    next(p for p in model.metadata_props if p.key == "ngif.default_betas").value = "[1, 2]"
+    onnx.save(model, str(tmp_path / "short.onnx"))
+    with pytest.raises(ModelError, match="default_betas"):
+        read_model(tmp_path / "short.onnx")
