@@ -45,7 +45,6 @@ def graph_metadata(checkpoint: Checkpoint, checkpoint_path: Path, outputs: tuple
         "ngif.checkpoint_sha256": file_sha256(checkpoint_path),
         "ngif.conventions": json.dumps(CONVENTIONS, sort_keys=True),
         "ngif.joint_names": json.dumps(list(JOINT_NAMES)),
-        "ngif.canonical_bounds": json.dumps([list(info.canonical_bounds[0]), list(info.canonical_bounds[1])]),
         "ngif.bounds_margin": repr(float(info.bounds_margin)),
         "ngif.default_betas": json.dumps(list(info.betas)),
         "ngif.outputs": json.dumps(list(outputs)),
@@ -62,8 +61,7 @@ def verification_metadata(model: onnx.ModelProto, checkpoint: Checkpoint) -> dic
     def run(feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return dict(zip(names, session.run(names, feeds), strict=True))
 
-    info = checkpoint.info
-    return integrity_metadata(model, run, info.canonical_bounds, info.betas)
+    return integrity_metadata(model, run, checkpoint.info.betas)
 
 
 def set_metadata(model: onnx.ModelProto, metadata: dict[str, str]) -> None:

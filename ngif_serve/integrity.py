@@ -16,11 +16,12 @@ DIGEST_KEY = "ngif.graph_sha256"
 REFERENCE_KEY = "ngif.reference"
 FEEDS = ("points", "pose", "betas", "transl")
 CHECKED = {"sdf": 1e-4, "normals": 1e-3}  # output → tolerance (metres; unit-vector components)
-LATTICE = (0.25, 0.5, 0.75)  # reference points per axis, as fractions of the canonical box
+LATTICE = (0.25, 0.5, 0.75)  # reference points per axis, as fractions of the posed joints' box
 # A mild pose: every component nonzero (so a corrupted weight on any pose input shows), each at most
 # 0.2 rad, so blends of the joint rotations stay well conditioned and CPUs differ by round-off only.
 REFERENCE_POSE = 0.2 * np.sin(1.7 * np.arange(72) + 0.3)
 Run = Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]]  # feeds → outputs (at least CHECKED's)
+# (``integrity_metadata``'s also gives ``joints``)
 
 
 def graph_digest(model: onnx.ModelProto) -> str:
@@ -28,22 +29,25 @@ def graph_digest(model: onnx.ModelProto) -> str:
     return hashlib.sha256(model.graph.SerializeToString()).hexdigest()
 
 
-def reference_feeds(canonical_bounds: Any, betas: Any) -> dict[str, np.ndarray]:
-    """A 3×3×3 lattice of points inside the canonical box, ``REFERENCE_POSE``, ``betas``, no translation."""
-    lo, hi = (np.asarray(b, dtype=np.float64) for b in canonical_bounds)
-    axes = [lo[i] + (hi[i] - lo[i]) * np.asarray(LATTICE) for i in range(3)]
-    points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    return {
-        "points": points.astype(np.float32),
+def reference_feeds(run: Run, betas: Any) -> dict[str, np.ndarray]:
+    """``REFERENCE_POSE``, ``betas``, no translation, and a 3×3×3 lattice of points inside the box of
+    the joints ``run`` poses there (so inside the body, where the network was trained)."""
+    feeds = {
+        "points": np.zeros((1, 3), np.float32),
         "pose": REFERENCE_POSE.astype(np.float32),
         "betas": np.asarray(betas, dtype=np.float32).reshape(10),
         "transl": np.zeros(3, np.float32),
     }
+    joints = np.asarray(run(feeds)["joints"], dtype=np.float64)
+    lo, hi = joints.min(0), joints.max(0)
+    axes = [lo[i] + (hi[i] - lo[i]) * np.asarray(LATTICE) for i in range(3)]
+    feeds["points"] = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3).astype(np.float32)
+    return feeds
 
 
-def integrity_metadata(model: onnx.ModelProto, run: Run, canonical_bounds: Any, betas: Any) -> dict[str, str]:
+def integrity_metadata(model: onnx.ModelProto, run: Run, betas: Any) -> dict[str, str]:
     """The two keys for ``model``: its digest, and the reference feeds with ``run``'s outputs there."""
-    feeds = reference_feeds(canonical_bounds, betas)
+    feeds = reference_feeds(run, betas)
     outputs = run(feeds)
     record = {k: v.tolist() for k, v in feeds.items()}
     record.update({k: outputs[k].tolist() for k in CHECKED if k in outputs})

@@ -16,7 +16,7 @@ from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, Run, digest_problem,
 
 INPUTS = {"points": ["N", 3], "pose": [72], "betas": [10], "transl": [3]}
 OUTPUTS = {"sdf": ["N"], "normals": ["N", 3], "joints": [24, 3]}
-JSON_KEYS = ("ngif.config", "ngif.conventions", "ngif.joint_names", "ngif.canonical_bounds")
+JSON_KEYS = ("ngif.config", "ngif.conventions", "ngif.joint_names")
 DEFAULT_BETAS_KEY = "ngif.default_betas"  # optional: older files lack it
 REQUIRED_KEYS = ("ngif.version", "ngif.format", "ngif.checkpoint_sha256", "ngif.bounds_margin", *JSON_KEYS)
 

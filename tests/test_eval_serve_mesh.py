@@ -30,7 +30,7 @@ POSE = np.zeros(72)
 POSE[[5, 8, 50]] = 0.4, -0.4, 0.6  # hips apart, left shoulder raised
 BETAS = np.array([0.5, -0.3, 0, 0, 0, 0, 0, 0, 0, 0], dtype=np.float64)
 TRANSL = np.array([0.1, 0.0, -0.2])
-INFO = ModelInfo(betas=(0.0,) * 10, canonical_bounds=((-1.0, -1.3, -0.3), (1.0, 0.7, 0.3)), bounds_margin=0.3)
+INFO = ModelInfo(betas=(0.0,) * 10, bounds_margin=0.3)
 
 
 @pytest.fixture(scope="module")

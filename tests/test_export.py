@@ -101,7 +101,7 @@ def test_metadata_round_trips(exported, trained: Path) -> None:
     ck = load_checkpoint(trained)
     assert meta["ngif.format"] == "1" and meta["ngif.checkpoint_sha256"] == file_sha256(trained)
     assert json.loads(meta["ngif.config"]) == json.loads(json.dumps(ck.config))
-    assert json.loads(meta["ngif.canonical_bounds"]) == [list(b) for b in ck.info.canonical_bounds]
+    assert "ngif.canonical_bounds" not in meta
     assert float(meta["ngif.bounds_margin"]) == ck.info.bounds_margin
     assert len(json.loads(meta["ngif.joint_names"])) == 24
     assert json.loads(meta["ngif.outputs"]) == ["sdf", "normals", "joints"]

@@ -16,7 +16,6 @@ def _saved(tmp_path, model_config: ModelConfig):
     config = RunConfig(model=model_config)
     info = ModelInfo(
         betas=(0.0,) * 10,
-        canonical_bounds=((-1.0, -1.2, -0.3), (1.0, 0.6, 0.3)),
         bounds_margin=0.3,
         provenance={"steps": 5},
     )
@@ -35,6 +34,16 @@ def test_round_trip_gives_identical_outputs(tmp_path, shape_net) -> None:
         a = model.sdf_and_normals(*args)
         b = loaded.model.sdf_and_normals(*args)
     assert torch.equal(a[0], b[0]) and torch.equal(a[1], b[1])
+
+
+def test_old_checkpoints_with_canonical_bounds_still_load(tmp_path) -> None:
+    """``info.canonical_bounds`` is no longer written, and ignored where an older file has it."""
+    _, path, info = _saved(tmp_path, ModelConfig())
+    payload = torch.load(path, weights_only=True)
+    assert "canonical_bounds" not in payload["info"]
+    payload["info"]["canonical_bounds"] = [[-1.0, -1.2, -0.3], [1.0, 0.6, 0.3]]
+    torch.save(payload, tmp_path / "old.pt")
+    assert load_checkpoint(tmp_path / "old.pt").info == info
 
 
 def test_bad_files_fail_with_one_line(tmp_path) -> None:

@@ -49,7 +49,6 @@ def test_tiny_run_learns_and_writes_everything(tiny_subject: Path, tmp_path: Pat
     assert load_checkpoint(run / "checkpoint.pt").training["step"] == config.train.total_steps
     info = final.info
     assert 0.05 < info.bounds_margin < 1.0
-    assert all(lo < hi for lo, hi in zip(*info.canonical_bounds, strict=True))
     assert info.provenance["steps"] == config.train.total_steps
     assert info.provenance["train_motions"] == ["walk_00"]
 

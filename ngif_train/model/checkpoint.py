@@ -38,11 +38,10 @@ class ModelInfo:
     """What a trained model knows about its subject and where its surface lies.
 
     The surface of any pose lies inside the bounding box of the posed joints grown by
-    `bounds_margin` metres on every side; `canonical_bounds` (2, 3) box the canonical surface.
+    `bounds_margin` metres on every side.
     """
 
     betas: tuple[float, ...]
-    canonical_bounds: tuple[tuple[float, ...], tuple[float, ...]]
     bounds_margin: float
     provenance: dict[str, Any] = field(default_factory=dict)
 
@@ -82,7 +81,6 @@ def save_checkpoint(
         },
         "info": {
             "betas": list(info.betas),
-            "canonical_bounds": [list(info.canonical_bounds[0]), list(info.canonical_bounds[1])],
             "bounds_margin": info.bounds_margin,
             "provenance": info.provenance,
         },
@@ -123,7 +121,6 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         raw = payload["info"]
         info = ModelInfo(
             betas=tuple(float(b) for b in raw["betas"]),
-            canonical_bounds=(tuple(raw["canonical_bounds"][0]), tuple(raw["canonical_bounds"][1])),
             bounds_margin=float(raw["bounds_margin"]),
             provenance=dict(raw["provenance"]),
         )

@@ -31,8 +31,6 @@ from ngif_train.training.losses import step_losses
 
 CHECKPOINT = "checkpoint.pt"
 MODEL = "model.pt"
-_BOUNDS_FRAMES = 8  # frames whose surface points, un-posed, give the canonical bounds
-_BOUNDS_PAD = 0.02  # m
 
 
 class TrainingError(NgifError, ValueError):
@@ -186,7 +184,6 @@ class Trainer:
     def _save(self, final: bool, training: dict[str, Any] | None = None) -> Path:
         info = ModelInfo(
             betas=tuple(float(b) for b in self.data.body.betas),
-            canonical_bounds=self._canonical_bounds(),
             bounds_margin=self.data.bounds_margin,
             provenance=self._provenance(),
         )
@@ -205,26 +202,6 @@ class Trainer:
         path = self.run_dir / CHECKPOINT
         save_checkpoint(path, self.model, config, info, training=state)
         return path
-
-    @torch.no_grad()
-    def _canonical_bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        surface = self.data.sets["surface"]
-        frames = torch.linspace(
-            0, len(self.data.frame_ids) - 1, min(_BOUNDS_FRAMES, len(self.data.frame_ids))
-        )
-        frames = frames.round().long()
-        points = surface.arrays["points"][frames]
-        weights = None
-        if self.model.skinning is None:
-            weights = self.data.vertex_weights[surface.arrays["vertex"][frames].long()]
-        q = self.model.query(
-            points, self.data.pose[frames], self.data.betas[frames], self.data.transl[frames], weights=weights
-        )
-        canonical = q.canonical if q.delta is None else q.canonical + q.delta
-        flat = canonical.reshape(-1, 3)
-        low = (flat.amin(0) - _BOUNDS_PAD).tolist()
-        high = (flat.amax(0) + _BOUNDS_PAD).tolist()
-        return tuple(low), tuple(high)
 
     def _provenance(self) -> dict[str, Any]:
         subject = self.data.subject

@@ -250,7 +250,6 @@ def build_fake_model(
     )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)], producer_name="ngif-fake")
     model.ir_version = 9
-    rest = np.asarray(REST)
     meta = {
         "ngif.version": "0.0.0+fake",
         "ngif.format": "1",
@@ -258,7 +257,6 @@ def build_fake_model(
         "ngif.checkpoint_sha256": "0" * 64,
         "ngif.conventions": json.dumps(CONVENTIONS, sort_keys=True),
         "ngif.joint_names": json.dumps(JOINT_NAMES),
-        "ngif.canonical_bounds": json.dumps([(rest.min(0) - 0.15).tolist(), (rest.max(0) + 0.15).tolist()]),
         "ngif.bounds_margin": str(BOUNDS_MARGIN_M),
         "ngif.default_betas": json.dumps([float(b) for b in default_betas]),
         "ngif.outputs": json.dumps(["sdf", "normals", "joints"]),
@@ -268,10 +266,10 @@ def build_fake_model(
     session = ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
 
     def run(feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        return dict(zip(["sdf", "normals"], session.run(["sdf", "normals"], feeds), strict=True))
+        names = ["sdf", "normals", "joints"]
+        return dict(zip(names, session.run(names, feeds), strict=True))
 
-    bounds = json.loads(meta["ngif.canonical_bounds"])
-    helper.set_model_props(model, meta | integrity_metadata(model, run, bounds, default_betas))
+    helper.set_model_props(model, meta | integrity_metadata(model, run, default_betas))
     onnx.checker.check_model(model, full_check=True)
     return model
 

@@ -35,16 +35,15 @@ def run(
 def test_contract_and_metadata(fake_model: Path) -> None:
     _, info = read_model(fake_model)  # raises on any contract break
     meta = info.metadata
-    lo, hi = meta["ngif.canonical_bounds"]
-    assert all(a < b for a, b in zip(lo, hi, strict=True))
     assert info.bounds_margin > 0
     json.loads(json.dumps(meta))  # all JSON-serialisable
 
 
 def test_metadata_is_a_real_exports(fake_model: Path) -> None:
-    """The same keys as the bundled model's (made by ngif-export), and the same fixed values."""
+    """The same keys as the bundled model's (made by ngif-export; it predates the dropping of
+    ``ngif.canonical_bounds``, which the server ignores), and the same fixed values."""
     fake, real = read_model(fake_model)[1].metadata, read_model(default_model_path())[1].metadata
-    assert fake.keys() == real.keys()
+    assert fake.keys() == real.keys() - {"ngif.canonical_bounds"}
     for key in ("ngif.format", "ngif.conventions", "ngif.joint_names", "ngif.outputs"):
         assert fake[key] == real[key], key
 
