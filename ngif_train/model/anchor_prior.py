@@ -19,7 +19,9 @@ import numpy as np
 import torch
 
 from ngif_train.body.skeleton import NUM_JOINTS
+from ngif_train.model.affine import repose
 from ngif_train.model.config import PriorConfig
+from ngif_train.model.features import squared_distances
 
 
 def farthest_points(vertices: np.ndarray, count: int) -> np.ndarray:
@@ -54,27 +56,20 @@ class AnchorPrior(torch.nn.Module):
 
     def posed_anchors(self, transforms: torch.Tensor) -> torch.Tensor:
         """The anchors (B, V, 3) skinned by transforms (B, 24, 4, 4), relative to the root's place."""
-        blended = (self.anchor_weights @ transforms.reshape(-1, 1, NUM_JOINTS, 16)[:, 0]).reshape(
-            transforms.shape[0], -1, 4, 4
+        batch = transforms.shape[0]
+        posed = repose(
+            self.anchors.expand(batch, -1, -1), self.anchor_weights.expand(batch, -1, -1), transforms
         )
-        posed = (blended[..., :3, :3] @ self.anchors[None, :, :, None])[..., 0] + blended[..., :3, 3]
         return posed - transforms[:, None, 0, :3, 3]
 
     def forward(self, points: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
         """The prior's weights of posed points (B, N, 3) under transforms (B, 24, 4, 4)."""
         a = self.posed_anchors(transforms)
         p = points - transforms[:, None, 0, :3, 3]  # about the root: small numbers whatever the translation
-        d = torch.sqrt(_squared_distances(p, a).clamp_min(0.0) + 1e-12)
+        # float64: in float32 the expansion cancels near an anchor (‖p‖² ≈ 1 m², d² ≈ 1e-4 m²) and
+        # would move the sharp kernel's weights by up to 1e-3
+        squared = squared_distances(p.double(), a.double()).to(p.dtype)
+        d = torch.sqrt(squared.clamp_min(0.0) + 1e-12)
         nearest = d.min(-1, keepdim=True).values
         width = self.config.floor + self.config.spread * nearest
         return torch.softmax(-(d - nearest) / width, -1) @ self.anchor_weights
-
-
-def _squared_distances(p: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
-    """‖p − a‖² (B, N, V) as ‖p‖² − 2p·a + ‖a‖², in float64: in float32 the cancellation near an
-    anchor (‖p‖² ≈ 1 m², d² ≈ 1e-4 m²) would move the sharp kernel's weights by up to 1e-3."""
-    p64, a64 = p.double(), a.double()
-    squared = (
-        (p64 * p64).sum(-1, keepdim=True) - 2 * (p64 @ a64.transpose(1, 2)) + (a64 * a64).sum(-1)[:, None]
-    )
-    return squared.to(p.dtype)

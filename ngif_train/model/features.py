@@ -12,6 +12,17 @@ from ngif_train.body.skeleton import NUM_JOINTS
 _DIST_EPS = 1e-12  # inside the square root: finite gradients at a joint
 
 
+def squared_distances(points: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
+    """‖p − q‖² (B, N, M) of points (B, N, 3) to others (B, M, 3) as ‖p‖² − 2 p·q + ‖q‖²: one
+    matrix product instead of an (N, M, 3) broadcast (which onnxruntime runs several times slower).
+    Keep both sets near the origin (it cancels ≈ ‖p‖² · float epsilon)."""
+    return (
+        (points * points).sum(-1, keepdim=True)
+        - 2 * (points @ others.transpose(1, 2))
+        + (others * others).sum(-1)[:, None]
+    )
+
+
 def joint_distances(points: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
     """Euclidean distances (B, N, 24) from points (B, N, 3) to joints (B, 24, 3).
 
@@ -20,8 +31,7 @@ def joint_distances(points: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
     """
     origin = joints[:, :1]
     p, j = points - origin, joints - origin
-    squared = (p * p).sum(-1, keepdim=True) - 2 * (p @ j.transpose(1, 2)) + (j * j).sum(-1)[:, None]
-    return torch.sqrt(squared.clamp_min(0) + _DIST_EPS)
+    return torch.sqrt(squared_distances(p, j).clamp_min(0) + _DIST_EPS)
 
 
 def joint_frames(points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:

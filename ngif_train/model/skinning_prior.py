@@ -21,6 +21,7 @@ import torch
 
 from ngif_train.body.skeleton import NUM_JOINTS
 from ngif_train.model.config import PriorConfig
+from ngif_train.model.features import squared_distances
 
 _MIN_VERTICES = 20  # a joint skinning fewer vertices (most) gets no capsule
 _TRIM = 0.02  # the segment spans the part's projections on its axis between these quantiles
@@ -91,7 +92,7 @@ class SkinningPrior(torch.nn.Module):
         pa = p @ d.transpose(1, 2) - (a * d).sum(-1)[:, None]  # (p − a)·d, (B, N, 24)
         dd = (d * d).sum(-1)[:, None].clamp_min(1e-12)
         t = (pa / dd).clamp(0.0, 1.0)
-        pa2 = (p * p).sum(-1, keepdim=True) - 2 * (p @ a.transpose(1, 2)) + (a * a).sum(-1)[:, None]
+        pa2 = squared_distances(p, a)
         squared = (pa2 - 2 * t * pa + t * t * dd).clamp_min(0.0)
         return torch.sqrt(squared + 1e-12) - self.radius
 
