@@ -9,21 +9,12 @@ import onnx
 import onnxruntime as ort
 
 from ngif_serve.integrity import integrity_metadata
+from ngif_serve.model_file import CONVENTIONS
 from ngif_train import __version__
 from ngif_train.body.skeleton import JOINT_NAMES
 from ngif_train.model.checkpoint import Checkpoint
 
 FORMAT = "1"
-CONVENTIONS = {
-    "units": "metres",
-    "up": "+y",
-    "facing": "+z in the zero pose",
-    "pose": "72 SMPL axis-angle values (radians), 24 joints in SMPL order, root first",
-    "betas": "10 shape coefficients",
-    "transl": "3, added to the root joint (metres)",
-    "sdf": "signed distance in metres, negative inside",
-    "normals": "posed world space, unit length",
-}
 
 
 def file_sha256(path: Path) -> str:

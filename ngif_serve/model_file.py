@@ -17,6 +17,16 @@ from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, Run, digest_problem,
 INPUTS = {"points": ["N", 3], "pose": [72], "betas": [10], "transl": [3]}
 OUTPUTS = {"sdf": ["N"], "normals": ["N", 3], "joints": [24, 3]}
 JSON_KEYS = ("ngif.config", "ngif.conventions", "ngif.joint_names")
+CONVENTIONS = {  # written by the exporter as ngif.conventions
+    "units": "metres",
+    "up": "+y",
+    "facing": "+z in the zero pose",
+    "pose": "72 SMPL axis-angle values (radians), 24 joints in SMPL order, root first",
+    "betas": "10 shape coefficients",
+    "transl": "3, added to the root joint (metres)",
+    "sdf": "signed distance in metres, negative inside",
+    "normals": "posed world space, unit length",
+}
 DEFAULT_BETAS_KEY = "ngif.default_betas"  # optional: older files lack it
 REQUIRED_KEYS = ("ngif.version", "ngif.format", "ngif.checkpoint_sha256", "ngif.bounds_margin", *JSON_KEYS)
 

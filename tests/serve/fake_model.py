@@ -22,6 +22,7 @@ import onnxruntime as ort
 from onnx import TensorProto, helper, numpy_helper
 
 from ngif_serve.integrity import integrity_metadata
+from ngif_serve.model_file import CONVENTIONS
 
 JOINT_NAMES = [
     "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2", "left_ankle",
@@ -29,17 +30,6 @@ JOINT_NAMES = [
     "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
     "left_hand", "right_hand",
 ]  # fmt: skip
-# as the exporter writes them (test_serve_fake_model.py compares with the bundled export)
-CONVENTIONS = {
-    "units": "metres",
-    "up": "+y",
-    "facing": "+z in the zero pose",
-    "pose": "72 SMPL axis-angle values (radians), 24 joints in SMPL order, root first",
-    "betas": "10 shape coefficients",
-    "transl": "3, added to the root joint (metres)",
-    "sdf": "signed distance in metres, negative inside",
-    "normals": "posed world space, unit length",
-}
 PARENTS = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21]
 REST = [
     (0, 0.93, 0), (0.09, 0.84, 0), (-0.09, 0.84, 0), (0, 1.04, -0.01), (0.10, 0.48, 0),
