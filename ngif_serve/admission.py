@@ -3,9 +3,9 @@
 A request that would wait past its deadline is refused at once (503) instead of queued to time
 out (504): the expected wait is the work ahead of it and its own (queued and in-flight costs, in
 full) times the measured seconds per unit of cost, shared by the slots, with a 25 % margin for
-requests slower than the average. A request's cost is what the
-caller says (the animate route: (resolution / 256)², as the narrow band's queries and the mesh
-grow); the seconds per unit are an average over completed holds, unknown (no refusal) until one.
+requests slower than the average. A request's cost is what the caller says (the animate route:
+(resolution / 256)², as the narrow band's queries and the mesh grow); the seconds per unit are an
+average over completed holds, unknown (no refusal) until one.
 """
 
 from __future__ import annotations
