@@ -81,31 +81,70 @@ def test_zero_residual_is_the_prior_and_the_residual_is_bounded(body, kick) -> N
     assert spread.max() <= 2 * bound + 1e-4
 
 
-def test_cycle_gate_removes_folded_free_space_but_keeps_the_body(body) -> None:
-    """With an SDF that says "inside" everywhere, the cycle gate leaves the body inside and puts
-    free space that the blend folds into the canonical body outside (a ghost removed)."""
-    tiny = NetConfig(width=16, depth=2, octaves=1)
-    config = ModelConfig(skinning=tiny, displacement=None, sdf=tiny, normals=None)
-    model = NeuralGIF(config, body.skeleton)
-    model.set_body(body.vertices, body.weights)
-    with torch.no_grad():
-        model.sdf_net.mlp.zero_output().out.bias.fill_(-1.0)
+@pytest.fixture(scope="module")
+def walk_fold(body):
+    """The Walk preset with body points, and points behind the rear leg's heel that the blend folds
+    into the canonical body: pose, posed body points, points behind the heel (all batched)."""
+    skeleton = Skeleton(body.skeleton)
     pose = torch.tensor(preset_pose("Walk")[None], dtype=torch.float32)
-    zeros = torch.zeros(1, 3)
+    joints, transforms = skeleton(pose, torch.zeros(1, 10), torch.zeros(1, 3))
     index = np.random.default_rng(1).choice(len(body.vertices), 2000, replace=False)
     rest = torch.tensor(body.vertices[index], dtype=torch.float32)[None]
     weights = torch.tensor(body.weights[index], dtype=torch.float32)[None]
-    _, transforms = model.skeleton(pose, torch.zeros(1, 10), zeros)
-    posed = repose(rest, weights, transforms)
-    on_body = model.query(posed, pose, torch.zeros(1, 10), zeros).sdf
-    assert (on_body < 0).float().mean() > 0.99
-    joints, _ = model.skeleton(pose, torch.zeros(1, 10), zeros)
     heel = joints[0, JOINT_NAMES.index("right_ankle")]
     behind = heel + torch.stack(
         [torch.zeros(50), torch.linspace(0.0, 0.2, 50), -torch.linspace(0.2, 0.4, 50)], -1
     )
-    canonical, _ = unpose(behind[None], model.prior(behind[None], transforms), transforms)
-    folded = model.cycle_distance(behind[None], canonical, transforms) > config.cycle_gate
+    return pose, repose(rest, weights, transforms), behind[None]
+
+
+def _tiny_model(body, **config) -> NeuralGIF:
+    tiny = NetConfig(width=16, depth=2, octaves=1)
+    model = NeuralGIF(
+        ModelConfig(skinning=tiny, displacement=None, sdf=tiny, normals=None, **config), body.skeleton
+    )
+    model.set_body(body.vertices, body.weights)
+    return model
+
+
+def _folded(model: NeuralGIF, pose: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """Which posed points (1, N, 3) the capsule blend folds onto another canonical place (cycle
+    distance over the gate)."""
+    _, transforms = model.skeleton(pose, torch.zeros(1, 10), torch.zeros(1, 3))
+    assert model.prior is not None and model.config.cycle_gate is not None
+    canonical, _ = unpose(points, model.prior(points, transforms), transforms)
+    return model.cycle_distance(points, canonical, transforms) > model.config.cycle_gate
+
+
+def test_cycle_gate_removes_folded_free_space_but_keeps_the_body(body, walk_fold) -> None:
+    """With an SDF that says "inside" everywhere, the cycle gate leaves the body inside and puts
+    free space that the blend folds into the canonical body outside (a ghost removed)."""
+    pose, on_body, behind = walk_fold
+    model = _tiny_model(body)
+    with torch.no_grad():
+        model.sdf_net.mlp.zero_output().out.bias.fill_(-1.0)
+    zeros = torch.zeros(1, 3)
+    assert (model.query(on_body, pose, torch.zeros(1, 10), zeros).sdf < 0).float().mean() > 0.99
+    folded = _folded(model, pose, behind)[0]
     assert folded.any()  # the walk's rear leg folds some of that space
-    sdf = model.query(behind[None], pose, torch.zeros(1, 10), zeros).sdf
+    sdf = model.query(behind, pose, torch.zeros(1, 10), zeros).sdf[0]
     assert (sdf[folded] > 0).all()
+
+
+def test_cycle_feature_shows_f_csdf_which_points_are_folded(body, walk_fold, monkeypatch) -> None:
+    """f_CSDF's last input is the cycle distance (in units of 0.1 m): a few mm on the body, over
+    the gate on free space folded into the canonical body, so the network can tell the two apart."""
+    pose, on_body, behind = walk_fold
+    model = _tiny_model(body, cycle_feature=True)
+    seen: list[torch.Tensor] = []
+    forward = model.sdf_net.forward
+    monkeypatch.setattr(model.sdf_net, "forward", lambda x, cond: seen.append(cond) or forward(x, cond))
+    zeros = torch.zeros(1, 3)
+    model.query(on_body, pose, torch.zeros(1, 10), zeros, gate=False)
+    model.query(behind, pose, torch.zeros(1, 10), zeros, gate=False)
+    body_cycle, behind_cycle = (cond[0, :, -1] * 0.1 for cond in seen)
+    assert body_cycle.median() < 0.01 and torch.quantile(body_cycle, 0.95) < 0.03
+    folded = _folded(model, pose, behind)[0]
+    assert folded.any() and (behind_cycle[folded] > model.config.cycle_gate).all()
+    without = _tiny_model(body, cycle_feature=False)
+    assert without.sdf_net.mlp.inp.in_features == model.sdf_net.mlp.inp.in_features - 1

@@ -19,7 +19,7 @@ _JOINT_FRAMES = 2 * 9 * NUM_JOINTS  # the point rotated into each joint frame (s
 _POSE = 2 * (NUM_JOINTS - 1) * POSE_COND_DIM  # w∘θ as one product with the block matrix of θ
 _CHAIN = 2 * NUM_JOINTS * NUM_JOINTS  # weights summed down the kinematic chain (pose_chain)
 _PRIOR = 2 * 2 * 3 * NUM_JOINTS  # the capsule prior: (p − a)·d and p·a against the 24 capsules
-_GATE = _PRIOR + _BLEND + 2 * 9  # cycle gate: the capsule prior at p̄, its transform blend, re-posing p̄
+_CYCLE = _PRIOR + _BLEND + 2 * 9  # cycle distance: the capsule prior at p̄, its transform blend, re-posing p̄
 
 
 def _anchor_prior(anchors: int) -> int:
@@ -32,7 +32,7 @@ class FlopCount:
     """Per-point FLOPs of each part of a query."""
 
     skinning: int
-    geometry: int  # blending and applying transforms, the weighted pose, the cycle gate
+    geometry: int  # blending and applying transforms, the weighted pose, the cycle distance
     displacement: int
     sdf: int
     normals: int
@@ -73,15 +73,17 @@ def count_flops(config: ModelConfig) -> FlopCount:
     """FLOPs per point of each network of `config` as a grid query runs it."""
     cond = POSE_COND_DIM + NUM_JOINTS
     frames = config.skinning is not None and config.skinning_parts
+    prior = _has_prior(config)
+    sdf_cond = cond + int(prior and config.cycle_feature)
     return FlopCount(
         skinning=_skinning(config),
         geometry=_BLEND
         + _TRANSFORM
         + _POSE
         + (_CHAIN if config.pose_chain else 0)
-        + (_GATE if _has_prior(config) and config.cycle_gate is not None else 0)
+        + (_CYCLE if prior and (config.cycle_gate is not None or config.cycle_feature) else 0)
         + (_JOINT_FRAMES if frames else 0),
         displacement=_net(config.displacement, cond, 3) + _net(config.shape_displacement, NUM_BETAS, 3),
-        sdf=_net(config.sdf, cond, 1),
-        normals=_net(config.normals, cond, 3),
+        sdf=_net(config.sdf, sdf_cond, 1),
+        normals=_net(config.normals, sdf_cond, 3),
     )

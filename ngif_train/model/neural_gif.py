@@ -3,13 +3,18 @@
     w   = softmax(log(w_prior(p) + ε) + Δ),  Δ = b·tanh(f_w(R₀ᵀ(p − J₀), ‖p − Jⱼ‖/Σ‖p − Jⱼ‖) / b)
     p̄   = (Σ wᵢBᵢ)⁻¹ p                                   closed-form affine inverse
     Δp̄  = f_def(p̄ − J̄₀, [w'∘θ, ‖p̄ − J̄ⱼ‖])  (+ f_def-β(p̄ − J̄₀, β) when enabled)
-    d   = max(f_CSDF(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖]), ‖LBS(p̄, w_prior(p̄)) − p‖ − g),  q = p̄ + Δp̄
-    n   = normalise((Σ wᵢBᵢ)₃ₓ₃⁻ᵀ f_norm(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖]))
+    c   = ‖LBS(p̄, w_prior(p̄)) − p‖                        the cycle distance
+    d   = max(f_CSDF(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖, c/s]), c − g),  q = p̄ + Δp̄
+    n   = normalise((Σ wᵢBᵢ)₃ₓ₃⁻ᵀ f_norm(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖, c/s]))
 
 Bᵢ include the translation, Jⱼ are the posed joints and J̄ⱼ the canonical (rest) joints of β;
 w_prior is the smooth body prior: the posed body's softly nearest anchor vertices (`anchor_prior`)
 or its parts' capsules (`skinning_prior`); without one, w = softmax(f_w(…)), the paper's. The
-cycle gate always re-poses with the capsules' canonical weights (cheap, and smooth enough there);
+cycle distance c always re-poses with the capsules' canonical weights (cheap, and smooth enough
+there). It tells f_CSDF and f_norm (`cycle_feature`, as LEAP feeds it to its occupancy network)
+which of the posed points that un-pose to one canonical place it is looking at: where bones bend,
+blending folds free space onto the body, and only c tells the two apart. The gate (`cycle_gate` g)
+declares a point outside outright;
 w' = w summed down the kinematic chain (`pose_chain`; without it w' = w, the paper's w∘θ).
 Everything is batched tensor code without data-dependent control flow, so it traces to ONNX.
 """
@@ -39,6 +44,7 @@ POSE_COND_DIM = 3 * (NUM_JOINTS - 1)  # w∘θ without the root
 _NORMAL_EPS = 1e-12
 _GATE_FLOOR = 0.02  # m: the cycle gate's canonical weights need no sharp part boundaries (and a
 # sharp kernel would make the gate jump with float round-off where two parts tie)
+_CYCLE_SCALE = 0.1  # m: the cycle distance as f_CSDF's input, c / this
 _PRIOR_EPS = 1e-3  # log(w_prior + ε): a joint the prior rules out can still be reached by the residual
 
 
@@ -69,20 +75,22 @@ class NeuralGIF(torch.nn.Module):
         self.config = config
         self.skeleton = Skeleton(skeleton)
         cond = POSE_COND_DIM + NUM_JOINTS
+        prior = config.skinning_prior if config.skinning else None
+        self.cycle_feature = config.cycle_feature and prior is not None
+        sdf_cond = cond + int(self.cycle_feature)
         self.skinning: Field | PartSkinning | None = None
         if config.skinning and config.skinning_parts:
             self.skinning = PartSkinning(config.skinning, config)
         elif config.skinning:
             self.skinning = Field(config.skinning, config, NUM_JOINTS, NUM_JOINTS)
         self.displacement = Field(config.displacement, config, cond, 3) if config.displacement else None
-        self.sdf_net = Field(config.sdf, config, cond, 1)
-        self.normal_net = Field(config.normals, config, cond, 3) if config.normals else None
+        self.sdf_net = Field(config.sdf, config, sdf_cond, 1)
+        self.normal_net = Field(config.normals, config, sdf_cond, 3) if config.normals else None
         self.shape_net = (
             Field(config.shape_displacement, config, NUM_BETAS, 3) if config.shape_displacement else None
         )
         if config.pose_chain:
             self.register_buffer("chain", chain_matrix(self.skeleton.parents), persistent=False)
-        prior = config.skinning_prior if config.skinning else None
         self.prior = None  # the capsules: the mapping's prior without anchors, and the cycle gate's
         self.anchor_prior = None
         if prior is not None and prior.anchors:
@@ -181,12 +189,16 @@ class NeuralGIF(torch.nn.Module):
                 shape = betas[:, None, :].expand(-1, points.shape[1], -1)
                 delta = delta + self.shape_net(canonical - origin, shape)
         q = canonical if delta is None else canonical + delta
+        gated = gate and self.config.cycle_gate is not None and self.prior is not None
+        cycle = self.cycle_distance(points, canonical, transforms) if gated or self.cycle_feature else None
         cond = torch.cat([pose_cond, joint_distances(q, rest)], -1)
+        if self.cycle_feature:
+            assert cycle is not None
+            cond = torch.cat([cond, cycle[..., None] / _CYCLE_SCALE], -1)
         sdf = self.sdf_net(q - origin, cond)[..., 0]
-        if gate and self.config.cycle_gate is not None and self.prior is not None:
-            sdf = torch.maximum(
-                sdf, self.cycle_distance(points, canonical, transforms) - self.config.cycle_gate
-            )
+        if gated:
+            assert cycle is not None and self.config.cycle_gate is not None
+            sdf = torch.maximum(sdf, cycle - self.config.cycle_gate)
         normal = None
         if normals:
             if self.normal_net is None:
