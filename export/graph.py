@@ -6,11 +6,8 @@ so that one trace captures all of it. Inputs are unbatched, as the server sends 
 
 import torch
 
+from ngif_serve.contract import OUTPUTS, SDF_ONLY_OUTPUTS
 from ngif_train.model.neural_gif import NeuralGIF
-
-INPUTS = ("points", "pose", "betas", "transl")
-OUTPUTS = ("sdf", "normals", "joints")
-SDF_OUTPUTS = ("sdf", "joints")
 
 
 class ServingGraph(torch.nn.Module):
@@ -23,7 +20,7 @@ class ServingGraph(torch.nn.Module):
 
     @property
     def output_names(self) -> tuple[str, ...]:
-        return OUTPUTS if self.normals else SDF_OUTPUTS
+        return tuple(OUTPUTS) if self.normals else SDF_ONLY_OUTPUTS
 
     def forward(
         self, points: torch.Tensor, pose: torch.Tensor, betas: torch.Tensor, transl: torch.Tensor

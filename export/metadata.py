@@ -1,20 +1,17 @@
 """The `metadata_props` of an exported graph: everything the server needs beside the graph itself."""
 
 import hashlib
-import json
 from pathlib import Path
 
 import numpy as np
 import onnx
 import onnxruntime as ort
 
+from ngif_serve.contract import contract_metadata
 from ngif_serve.integrity import integrity_metadata
-from ngif_serve.model_file import CONVENTIONS
 from ngif_train import __version__
-from ngif_train.body.skeleton import JOINT_NAMES
+from ngif_train.body.smpl_tree import JOINT_NAMES
 from ngif_train.model.checkpoint import Checkpoint
-
-FORMAT = "1"
 
 
 def file_sha256(path: Path) -> str:
@@ -29,18 +26,16 @@ def file_sha256(path: Path) -> str:
 def graph_metadata(checkpoint: Checkpoint, checkpoint_path: Path, outputs: tuple[str, ...]) -> dict[str, str]:
     """The metadata of a graph exported from `checkpoint` (all values are strings, JSON where structured)."""
     info = checkpoint.info
-    return {
-        "ngif.version": __version__,
-        "ngif.format": FORMAT,
-        "ngif.config": json.dumps(checkpoint.config, sort_keys=True),
-        "ngif.checkpoint_sha256": file_sha256(checkpoint_path),
-        "ngif.conventions": json.dumps(CONVENTIONS, sort_keys=True),
-        "ngif.joint_names": json.dumps(list(JOINT_NAMES)),
-        "ngif.bounds_margin": repr(float(info.bounds_margin)),
-        "ngif.default_betas": json.dumps(list(info.betas)),
-        "ngif.outputs": json.dumps(list(outputs)),
-        "ngif.provenance": json.dumps(info.provenance, sort_keys=True, default=str),
-    }
+    return contract_metadata(
+        version=__version__,
+        config=checkpoint.config,
+        checkpoint_sha256=file_sha256(checkpoint_path),
+        joint_names=JOINT_NAMES,
+        bounds_margin=info.bounds_margin,
+        default_betas=info.betas,
+        outputs=outputs,
+        provenance=info.provenance,
+    )
 
 
 def verification_metadata(model: onnx.ModelProto, checkpoint: Checkpoint) -> dict[str, str]:

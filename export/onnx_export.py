@@ -8,8 +8,9 @@ from pathlib import Path
 import onnx
 import torch
 
-from ngif_export.graph import INPUTS, ServingGraph
+from ngif_export.graph import ServingGraph
 from ngif_export.metadata import graph_metadata, set_metadata, verification_metadata
+from ngif_serve.contract import INPUTS, dynamic_axes
 from ngif_train.atomic import atomic_path, remove_stale_temporaries_of
 from ngif_train.model.checkpoint import Checkpoint
 
@@ -30,13 +31,6 @@ class ExportResult:
     opset: int
     size_bytes: int
     ops: tuple[str, ...]
-
-
-def _dynamic_axes(outputs: tuple[str, ...]) -> dict[str, dict[int, str]]:
-    axes = {"points": {0: "N"}, "sdf": {0: "N"}}
-    if "normals" in outputs:
-        axes["normals"] = {0: "N"}
-    return axes
 
 
 def export_graph(
@@ -66,7 +60,7 @@ def export_graph(
             opset_version=opset,
             input_names=list(INPUTS),
             output_names=list(graph.output_names),
-            dynamic_axes=_dynamic_axes(graph.output_names),
+            dynamic_axes=dynamic_axes([*INPUTS, *graph.output_names]),
         )
         model = onnx.load(str(tmp))
         metadata = graph_metadata(checkpoint, checkpoint_path, graph.output_names)
@@ -77,7 +71,7 @@ def export_graph(
             check(tmp)
     return ExportResult(
         path=out,
-        inputs=INPUTS,
+        inputs=tuple(INPUTS),
         outputs=graph.output_names,
         opset=opset,
         size_bytes=out.stat().st_size,

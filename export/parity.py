@@ -8,6 +8,7 @@ import onnxruntime as ort
 import torch
 
 from ngif_export.graph import ServingGraph
+from ngif_serve.contract import INPUTS
 from ngif_train.body.skinning import blend_transforms
 from ngif_train.errors import NgifError
 from ngif_train.model.checkpoint import Checkpoint
@@ -72,9 +73,7 @@ def _comparable(graph: ServingGraph, feeds: dict[str, np.ndarray]) -> tuple[np.n
     """Per point: whether its un-posing is well enough conditioned to compare — |det| of the blended
     3×3 Σ wᵢRᵢ (from the torch model's own weights) ≥ MIN_ABS_DET, or ≥ MIN_ABS_DET_GATED where
     the cycle gate sets the SDF — and whether it is ill-conditioned (|det| < MIN_ABS_DET)."""
-    pts, pose, betas, transl = (
-        torch.as_tensor(feeds[k])[None] for k in ("points", "pose", "betas", "transl")
-    )
+    pts, pose, betas, transl = (torch.as_tensor(feeds[k])[None] for k in INPUTS)
     _, transforms = graph.model.skeleton(pose, betas, transl)
     query = graph.model.query(pts, pose, betas, transl)
     det = np.abs(torch.linalg.det(blend_transforms(query.weights, transforms)[0, :, :3, :3]).numpy())

@@ -9,9 +9,9 @@ from typing import Any
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import JSONResponse
 
+from ngif_serve.contract import INPUTS, OUTPUTS
 from ngif_serve.errors import ApiError
 from ngif_serve.metrics import CONTENT_TYPE
-from ngif_serve.model_file import INPUTS, OUTPUTS
 from ngif_serve.state import ServerState
 
 router = APIRouter()

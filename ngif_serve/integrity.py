@@ -12,9 +12,10 @@ from typing import Any
 import numpy as np
 import onnx
 
+from ngif_serve.contract import INPUTS
+
 DIGEST_KEY = "ngif.graph_sha256"
 REFERENCE_KEY = "ngif.reference"
-FEEDS = ("points", "pose", "betas", "transl")
 CHECKED = {"sdf": 1e-4, "normals": 1e-3}  # output → tolerance (metres; unit-vector components)
 LATTICE = (0.25, 0.5, 0.75)  # reference points per axis, as fractions of the posed joints' box
 # A mild pose: every component nonzero (so a corrupted weight on any pose input shows), each at most
@@ -64,7 +65,7 @@ def digest_problem(model: onnx.ModelProto, recorded: str) -> str | None:
 def reference_problem(record: Any, run: Run) -> str | None:
     """Why ``run`` does not give the outputs in ``record`` (``REFERENCE_KEY`` parsed; None: it does)."""
     try:
-        feeds = {k: np.asarray(record[k], dtype=np.float32) for k in FEEDS}
+        feeds = {k: np.asarray(record[k], dtype=np.float32) for k in INPUTS}
         expected = {k: np.asarray(record[k], dtype=np.float32) for k in CHECKED if k in record}
     except (KeyError, TypeError, ValueError) as exc:
         return f"bad {REFERENCE_KEY} ({type(exc).__name__})"

@@ -12,23 +12,19 @@ from typing import Any
 
 import onnx
 
+from ngif_serve.contract import (
+    BOUNDS_MARGIN_KEY,
+    DEFAULT_BETAS_KEY,
+    FORMAT,
+    FORMAT_KEY,
+    INPUTS,
+    JOINT_NAMES_KEY,
+    JSON_KEYS,
+    OUTPUTS,
+    REQUIRED_KEYS,
+    VERSION_KEY,
+)
 from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, Run, digest_problem, reference_problem
-
-INPUTS = {"points": ["N", 3], "pose": [72], "betas": [10], "transl": [3]}
-OUTPUTS = {"sdf": ["N"], "normals": ["N", 3], "joints": [24, 3]}
-JSON_KEYS = ("ngif.config", "ngif.conventions", "ngif.joint_names")
-CONVENTIONS = {  # written by the exporter as ngif.conventions
-    "units": "metres",
-    "up": "+y",
-    "facing": "+z in the zero pose",
-    "pose": "72 SMPL axis-angle values (radians), 24 joints in SMPL order, root first",
-    "betas": "10 shape coefficients",
-    "transl": "3, added to the root joint (metres)",
-    "sdf": "signed distance in metres, negative inside",
-    "normals": "posed world space, unit length",
-}
-DEFAULT_BETAS_KEY = "ngif.default_betas"  # optional: older files lack it
-REQUIRED_KEYS = ("ngif.version", "ngif.format", "ngif.checkpoint_sha256", "ngif.bounds_margin", *JSON_KEYS)
 
 
 class ModelError(Exception):
@@ -78,7 +74,7 @@ def _default_betas(meta: dict[str, Any]) -> list[float]:
     betas = meta.get(DEFAULT_BETAS_KEY, [0.0] * 10)
     numbers = isinstance(betas, list) and len(betas) == 10 and all(_is_number(b) for b in betas)
     if not numbers:
-        raise ModelError("ngif.default_betas must be a JSON list of 10 finite numbers")
+        raise ModelError(f"{DEFAULT_BETAS_KEY} must be a JSON list of 10 finite numbers")
     return [float(b) for b in betas]
 
 
@@ -87,21 +83,21 @@ def _metadata(model: onnx.ModelProto) -> tuple[dict[str, Any], float]:
     absent = [k for k in REQUIRED_KEYS if k not in props]
     if absent:
         raise ModelError(f"metadata_props missing {absent}")
-    if props["ngif.format"] != "1":
-        raise ModelError(f"unsupported ngif.format {props['ngif.format']!r} (this server reads '1')")
+    if props[FORMAT_KEY] != FORMAT:
+        raise ModelError(f"unsupported {FORMAT_KEY} {props[FORMAT_KEY]!r} (this server reads {FORMAT!r})")
     meta: dict[str, Any] = {k: v for k, v in props.items() if k.startswith("ngif.")}
     try:
         for key in (*JSON_KEYS, DEFAULT_BETAS_KEY, REFERENCE_KEY):
             if key in props:
                 meta[key] = json.loads(props[key])
-        margin = float(props["ngif.bounds_margin"])
+        margin = float(props[BOUNDS_MARGIN_KEY])
     except ValueError as exc:
         raise ModelError(f"bad metadata value: {exc}") from exc
     if not (math.isfinite(margin) and margin > 0):
-        raise ModelError(f"ngif.bounds_margin must be a positive number, got {props['ngif.bounds_margin']!r}")
-    names = meta["ngif.joint_names"]
+        raise ModelError(f"{BOUNDS_MARGIN_KEY} must be a positive number, got {props[BOUNDS_MARGIN_KEY]!r}")
+    names = meta[JOINT_NAMES_KEY]
     if not (isinstance(names, list) and len(names) == 24 and all(isinstance(n, str) for n in names)):
-        raise ModelError("ngif.joint_names must be a JSON list of 24 strings")
+        raise ModelError(f"{JOINT_NAMES_KEY} must be a JSON list of 24 strings")
     return meta, margin
 
 
@@ -133,9 +129,9 @@ def _read(path: Path) -> tuple[onnx.ModelProto, ModelInfo]:
     info = ModelInfo(
         path=str(path),
         file_sha256=hashlib.sha256(data).hexdigest(),
-        version=str(meta["ngif.version"]),
+        version=str(meta[VERSION_KEY]),
         bounds_margin=margin,
-        joint_names=list(meta["ngif.joint_names"]),
+        joint_names=list(meta[JOINT_NAMES_KEY]),
         default_betas=_default_betas(meta),
         metadata=meta,
     )

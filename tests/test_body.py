@@ -13,8 +13,9 @@ from scipy.spatial.transform import Rotation
 
 from ngif_train.body.mannequin import load_mannequin, mannequin_pose
 from ngif_train.body.rotations import axis_angle_to_matrix
-from ngif_train.body.skeleton import PARENTS, Skeleton
+from ngif_train.body.skeleton import Skeleton
 from ngif_train.body.smpl_file import load_smpl
+from ngif_train.body.smpl_tree import PARENTS
 from ngif_train.errors import DataError
 
 

@@ -171,7 +171,7 @@ def test_part_skinning_equals_24_separate_mlps() -> None:
 def test_chain_pose_conditioning_sees_the_whole_limb() -> None:
     """A point on the shin (all weight on the knee) is conditioned on the hip's pose too, and on
     nothing of the other leg or the arms."""
-    from ngif_train.body.skeleton import JOINT_NAMES, PARENTS
+    from ngif_train.body.smpl_tree import JOINT_NAMES, PARENTS
     from ngif_train.model.features import chain_matrix, weighted_pose
 
     j = {name: i for i, name in enumerate(JOINT_NAMES)}

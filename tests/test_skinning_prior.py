@@ -5,7 +5,8 @@ import pytest
 import torch
 
 from ngif_train.body.mannequin import load_mannequin
-from ngif_train.body.skeleton import JOINT_NAMES, Skeleton
+from ngif_train.body.skeleton import Skeleton
+from ngif_train.body.smpl_tree import JOINT_NAMES
 from ngif_train.model.affine import repose, unpose
 from ngif_train.model.config import ModelConfig, NetConfig, PriorConfig
 from ngif_train.model.neural_gif import NeuralGIF

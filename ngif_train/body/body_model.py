@@ -6,8 +6,9 @@ import numpy as np
 import torch
 
 from ngif_train.body.rotations import axis_angle_to_matrix
-from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS, POSE_DIM, Skeleton, SkeletonData
+from ngif_train.body.skeleton import Skeleton, SkeletonData
 from ngif_train.body.skinning import skin_points
+from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS, POSE_DIM
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,8 @@ from functools import lru_cache
 import numpy as np
 
 from ngif_train.body.body_model import BodyModel
-from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS, SkeletonData
+from ngif_train.body.skeleton import SkeletonData
+from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS
 
 _HAND_JOINTS = (22, 23)
 

@@ -1,4 +1,4 @@
-"""The SMPL skeleton: joint names, kinematic tree, shape-dependent rest joints and forward kinematics.
+"""The SMPL skeleton: shape-dependent rest joints and forward kinematics (the tree: ``smpl_tree``).
 
 Conventions (docs/conventions.md): 24 joints in SMPL order, pose = 72 axis-angle values in radians
 (root orientation first, about the root joint), betas = 10, translation = 3, metres, y up.
@@ -10,37 +10,7 @@ import numpy as np
 import torch
 
 from ngif_train.body.rotations import axis_angle_to_matrix
-
-JOINT_NAMES: tuple[str, ...] = (
-    "pelvis",
-    "left_hip",
-    "right_hip",
-    "spine1",
-    "left_knee",
-    "right_knee",
-    "spine2",
-    "left_ankle",
-    "right_ankle",
-    "spine3",
-    "left_foot",
-    "right_foot",
-    "neck",
-    "left_collar",
-    "right_collar",
-    "head",
-    "left_shoulder",
-    "right_shoulder",
-    "left_elbow",
-    "right_elbow",
-    "left_wrist",
-    "right_wrist",
-    "left_hand",
-    "right_hand",
-)
-PARENTS: tuple[int, ...] = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
-NUM_JOINTS = 24
-NUM_BETAS = 10
-POSE_DIM = 3 * NUM_JOINTS
+from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS, PARENTS
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,8 @@ from typing import Any
 import numpy as np
 
 from ngif_train.body.body_model import BodyModel
-from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS, PARENTS, SkeletonData
+from ngif_train.body.skeleton import SkeletonData
+from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS, PARENTS
 from ngif_train.errors import DataError
 
 _KEYS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "f")

@@ -10,8 +10,8 @@ import numpy as np
 
 from ngif_train.body.body_model import BodyModel
 from ngif_train.body.mannequin import load_mannequin
-from ngif_train.body.skeleton import NUM_BETAS
 from ngif_train.body.smpl_file import load_smpl
+from ngif_train.body.smpl_tree import NUM_BETAS
 from ngif_train.data.layout import Split, SubjectDir, SubjectParams, read_mesh, read_npz
 from ngif_train.errors import DataError
 

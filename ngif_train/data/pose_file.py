@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ngif_train.body.skeleton import NUM_BETAS, POSE_DIM
+from ngif_train.body.smpl_tree import NUM_BETAS, POSE_DIM
 from ngif_train.data.layout import read_npz
 from ngif_train.errors import DataError
 

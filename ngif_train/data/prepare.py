@@ -15,7 +15,8 @@ import torch
 import trimesh
 
 from ngif_train.body.body_model import BodyModel
-from ngif_train.body.skeleton import NUM_BETAS, Skeleton
+from ngif_train.body.skeleton import Skeleton
+from ngif_train.body.smpl_tree import NUM_BETAS
 from ngif_train.data.layout import SubjectDir, read_mesh
 from ngif_train.data.samples import SIGMAS, FrameSamples
 from ngif_train.data.sdf import signed_distance

@@ -18,7 +18,7 @@ standard ONNX.
 import numpy as np
 import torch
 
-from ngif_train.body.skeleton import NUM_JOINTS
+from ngif_train.body.smpl_tree import NUM_JOINTS
 from ngif_train.model.affine import repose
 from ngif_train.model.config import PriorConfig
 from ngif_train.model.features import squared_distances

@@ -7,7 +7,7 @@ MLP layers around them (bench/bench_serve.py measures the served graph).
 
 import torch
 
-from ngif_train.body.skeleton import NUM_JOINTS
+from ngif_train.body.smpl_tree import NUM_JOINTS
 
 _DIST_EPS = 1e-12  # inside the square root: finite gradients at a joint
 

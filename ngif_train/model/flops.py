@@ -7,7 +7,7 @@ distances, the 3×3 inverse) is left out: it adds a few percent.
 
 from dataclasses import dataclass
 
-from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS
+from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS
 from ngif_train.model.config import ModelConfig, NetConfig
 from ngif_train.model.mlp import mlp_flops
 from ngif_train.model.neural_gif import POSE_COND_DIM

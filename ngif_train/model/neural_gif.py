@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS, Skeleton, SkeletonData
+from ngif_train.body.skeleton import Skeleton, SkeletonData
+from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS
 from ngif_train.model.affine import apply_3x3, repose, unpose
 from ngif_train.model.anchor_prior import AnchorPrior
 from ngif_train.model.config import ModelConfig, PriorConfig

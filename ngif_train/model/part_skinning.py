@@ -14,7 +14,7 @@ import math
 
 import torch
 
-from ngif_train.body.skeleton import NUM_JOINTS
+from ngif_train.body.smpl_tree import NUM_JOINTS
 from ngif_train.model.config import ModelConfig, NetConfig
 from ngif_train.model.encoding import PositionalEncoding
 

@@ -19,7 +19,7 @@ matrix products and a few (N, 24) elementwise operations, and it traces to stand
 import numpy as np
 import torch
 
-from ngif_train.body.skeleton import NUM_JOINTS
+from ngif_train.body.smpl_tree import NUM_JOINTS
 from ngif_train.model.config import PriorConfig
 from ngif_train.model.features import squared_distances
 

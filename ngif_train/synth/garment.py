@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from ngif_train.body.skeleton import JOINT_NAMES
+from ngif_train.body.smpl_tree import JOINT_NAMES
 
 _J = {name: i for i, name in enumerate(JOINT_NAMES)}
 # Joints whose skin shapes the dress: the pelvis and the legs (arms may pass through it).

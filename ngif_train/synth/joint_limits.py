@@ -9,7 +9,7 @@ rotations (componentwise), used to keep the motion library plausible.
 
 import numpy as np
 
-from ngif_train.body.skeleton import JOINT_NAMES
+from ngif_train.body.smpl_tree import JOINT_NAMES
 
 _LIMITS: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float]]] = {
     "pelvis": ((-0.6, 0.9), (-np.pi, np.pi), (-0.5, 0.5)),

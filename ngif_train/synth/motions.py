@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from ngif_train.body.skeleton import JOINT_NAMES, NUM_BETAS, Skeleton, SkeletonData
+from ngif_train.body.skeleton import Skeleton, SkeletonData
+from ngif_train.body.smpl_tree import JOINT_NAMES, NUM_BETAS
 from ngif_train.synth.joint_limits import JOINT_LIMITS
 
 _J = {name: i for i, name in enumerate(JOINT_NAMES)}

@@ -19,7 +19,7 @@ import torch
 import trimesh
 
 from ngif_train.body.rotations import axis_angle_to_matrix
-from ngif_train.body.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
+from ngif_train.body.smpl_tree import JOINT_NAMES, NUM_JOINTS, PARENTS
 from ngif_train.synth.garment import closed_tube
 
 _J = {name: i for i, name in enumerate(JOINT_NAMES)}

@@ -1,4 +1,5 @@
-"""A fake ngif model that honours the ONNX contract, built with ``onnx.helper`` (no torch).
+"""A fake ngif model built with ``onnx.helper`` (no torch) from the export contract
+(``ngif_serve.contract``: names, shapes, metadata) and the real SMPL tree (``smpl_tree``).
 
 The body is a smooth union of capsules between the posed joints of an SMPL-like skeleton
 (with end sites for the head, fingers and toes; the finger plates are thin, 1.2 cm). Joints
@@ -12,7 +13,6 @@ reference outputs the exporter records, so the server verifies it at load.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -21,16 +21,10 @@ import onnx
 import onnxruntime as ort
 from onnx import TensorProto, helper, numpy_helper
 
+from ngif_serve.contract import INPUTS, OUTPUTS, contract_metadata
 from ngif_serve.integrity import integrity_metadata
-from ngif_serve.model_file import CONVENTIONS
+from ngif_train.body.smpl_tree import JOINT_NAMES, NUM_JOINTS, PARENTS
 
-JOINT_NAMES = [
-    "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2", "left_ankle",
-    "right_ankle", "spine3", "left_foot", "right_foot", "neck", "left_collar", "right_collar", "head",
-    "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
-    "left_hand", "right_hand",
-]  # fmt: skip
-PARENTS = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21]
 REST = [
     (0, 0.93, 0), (0.09, 0.84, 0), (-0.09, 0.84, 0), (0, 1.04, -0.01), (0.10, 0.48, 0),
     (-0.10, 0.48, 0), (0, 1.17, 0), (0.10, 0.08, -0.03), (-0.10, 0.08, -0.03), (0, 1.23, 0.01),
@@ -136,15 +130,15 @@ class _Graph:
 
 def _rodrigues(g: _Graph, pose: str) -> str:
     """[72] axis-angle → [24,3,3] rotation matrices."""
-    r = g.reshape(pose, [24, 3])
+    r = g.reshape(pose, [NUM_JOINTS, 3])
     angle = g.norm(r, axis=1)  # [24,1]
     axis = g.op("Div", r, angle)
     x, y, z = (g.op("Gather", axis, g.const([i], np.int64), axis=1) for i in range(3))
     zero = g.op("Mul", x, g.const(0.0))
     nx, ny, nz = (g.op("Neg", v) for v in (x, y, z))
-    k = g.reshape(g.op("Concat", zero, nz, y, z, zero, nx, ny, x, zero, axis=1), [24, 3, 3])
-    sin = g.reshape(g.op("Sin", angle), [24, 1, 1])
-    one_minus_cos = g.reshape(g.op("Sub", g.const(1.0), g.op("Cos", angle)), [24, 1, 1])
+    k = g.reshape(g.op("Concat", zero, nz, y, z, zero, nx, ny, x, zero, axis=1), [NUM_JOINTS, 3, 3])
+    sin = g.reshape(g.op("Sin", angle), [NUM_JOINTS, 1, 1])
+    one_minus_cos = g.reshape(g.op("Sub", g.const(1.0), g.op("Cos", angle)), [NUM_JOINTS, 1, 1])
     kk = g.op("MatMul", k, k)
     rot = g.op("Add", g.op("Mul", sin, k), g.op("Mul", one_minus_cos, kk))
     return g.op("Add", rot, g.const(np.eye(3)))
@@ -158,7 +152,7 @@ def _posed_points(g: _Graph, pose: str, betas: str, transl: str) -> str:
     root = g.op("Add", g.row(rest, 0), transl)
     glob_r: list[str] = [g.row(rots, 0)]
     posed: list[str] = [root]
-    for j in range(1, 24):
+    for j in range(1, NUM_JOINTS):
         p = PARENTS[j]
         offset = g.reshape(g.op("Sub", g.row(rest, j), g.row(rest, p)), [3, 1])
         posed.append(g.op("Add", g.reshape(g.op("MatMul", glob_r[p], offset), [3]), posed[p]))
@@ -194,7 +188,8 @@ def build_fake_model(
     cap_a = g.const([a for a, _, _ in CAPSULES], np.int64)
     cap_b = g.const([b for _, b, _ in CAPSULES], np.int64)
     posed = _posed_points(g, "pose", "betas", "transl")
-    g.op("Identity", g.op("Slice", posed, *(g.const([v], np.int64) for v in (0, 24, 0))), out="joints")
+    joints = g.op("Slice", posed, *(g.const([v], np.int64) for v in (0, NUM_JOINTS, 0)))
+    g.op("Identity", joints, out="joints")
     a = g.op("Gather", posed, cap_a, axis=0)  # [S,3]
     ab = g.op("Sub", g.op("Gather", posed, cap_b, axis=0), a)
     girth = g.op("Add", g.const(1.0), g.op("Mul", g.row("betas", 1), g.const(0.05)))
@@ -228,36 +223,27 @@ def build_fake_model(
     graph = helper.make_graph(
         g.nodes,
         "ngif_fake",
-        [
-            helper.make_tensor_value_info(n, f32, s)
-            for n, s in (("points", ["N", 3]), ("pose", [72]), ("betas", [10]), ("transl", [3]))
-        ],
-        [
-            helper.make_tensor_value_info(n, f32, s)
-            for n, s in (("sdf", ["N"]), ("normals", ["N", 3]), ("joints", [24, 3]))
-        ],
+        [helper.make_tensor_value_info(name, f32, shape) for name, shape in INPUTS.items()],
+        [helper.make_tensor_value_info(name, f32, shape) for name, shape in OUTPUTS.items()],
         initializer=g.inits,
     )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)], producer_name="ngif-fake")
     model.ir_version = 9
-    meta = {
-        "ngif.version": "0.0.0+fake",
-        "ngif.format": "1",
-        "ngif.config": json.dumps({"fake": True, "mlp_width": mlp_width, "mlp_layers": mlp_layers}),
-        "ngif.checkpoint_sha256": "0" * 64,
-        "ngif.conventions": json.dumps(CONVENTIONS, sort_keys=True),
-        "ngif.joint_names": json.dumps(JOINT_NAMES),
-        "ngif.bounds_margin": str(BOUNDS_MARGIN_M),
-        "ngif.default_betas": json.dumps([float(b) for b in default_betas]),
-        "ngif.outputs": json.dumps(["sdf", "normals", "joints"]),
+    meta = contract_metadata(
+        version="0.0.0+fake",
+        config={"fake": True, "mlp_width": mlp_width, "mlp_layers": mlp_layers},
+        checkpoint_sha256="0" * 64,
+        joint_names=JOINT_NAMES,
+        bounds_margin=BOUNDS_MARGIN_M,
+        default_betas=default_betas,
+        outputs=list(OUTPUTS),
         # as real exports record it: the training data by absolute path (the server names it only)
-        "ngif.provenance": json.dumps({"data": "/home/trainer/runs/fake-data", "subject": "fake"}),
-    }
+        provenance={"data": "/home/trainer/runs/fake-data", "subject": "fake"},
+    )
     session = ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
 
     def run(feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        names = ["sdf", "normals", "joints"]
-        return dict(zip(names, session.run(names, feeds), strict=True))
+        return dict(zip(OUTPUTS, session.run(list(OUTPUTS), feeds), strict=True))
 
     helper.set_model_props(model, meta | integrity_metadata(model, run, default_betas))
     onnx.checker.check_model(model, full_check=True)

@@ -8,7 +8,9 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 import pytest
+from fake_model import REST
 
+from ngif_serve.contract import OUTPUTS
 from ngif_serve.model_file import read_model
 from ngif_serve.settings import default_model_path
 
@@ -27,9 +29,7 @@ def run(
         "betas": np.zeros(10, np.float32),
         "transl": np.asarray(transl, np.float32),
     }
-    return dict(
-        zip(["sdf", "normals", "joints"], session.run(["sdf", "normals", "joints"], feed), strict=True)
-    )
+    return dict(zip(OUTPUTS, session.run(list(OUTPUTS), feed), strict=True))
 
 
 def test_contract_and_metadata(fake_model: Path) -> None:
@@ -66,16 +66,25 @@ def test_sdf_sign_normals_unit(session: ort.InferenceSession) -> None:
     assert np.percentile(cos, 1) > 0.999
 
 
-def test_joints_follow_transl_and_root(session: ort.InferenceSession) -> None:
-    rest = run(session, [[0, 0, 0]])["joints"]
-    moved = run(session, [[0, 0, 0]], transl=(0.5, -0.2, 1.0))["joints"]
-    np.testing.assert_allclose(moved - rest, np.broadcast_to([0.5, -0.2, 1.0], rest.shape), atol=1e-5)
-    pose = np.zeros(72)
-    pose[1] = np.pi / 2  # root yaw 90°: rotates about the root joint (SMPL semantics)
-    turned = run(session, [[0, 0, 0]], pose=pose)["joints"]
-    np.testing.assert_allclose(turned[0], rest[0], atol=1e-6)
-    rel, rel_t = rest - rest[0], turned - turned[0]
-    np.testing.assert_allclose(rel_t[:, [2, 0]] * [-1, 1], rel[:, [0, 2]], atol=1e-5)
+def test_joints_are_the_real_skeletons_forward_kinematics(session: ort.InferenceSession) -> None:
+    """The fake's in-graph FK equals ``ngif_train``'s Skeleton on the fake's rest joints (its height
+    shape ``betas[0]`` as a joint direction), for random poses, shapes and translations."""
+    import torch
+
+    from ngif_train.body.skeleton import Skeleton, SkeletonData
+
+    rest = np.asarray(REST)
+    dirs = np.zeros((*rest.shape, 10))
+    dirs[..., 0] = 0.05 * rest
+    skeleton = Skeleton(SkeletonData(rest, dirs), dtype=torch.float64)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        pose, betas, transl = rng.uniform(-1, 1, 72), rng.normal(0, 1, 10), rng.normal(0, 0.5, 3)
+        feed = {"points": np.zeros((1, 3)), "pose": pose, "betas": betas, "transl": transl}
+        fake = session.run(["joints"], {k: np.asarray(v, np.float32) for k, v in feed.items()})[0]
+        with torch.no_grad():
+            real = skeleton(*(torch.as_tensor(v)[None] for v in (pose, betas, transl)))[0][0].numpy()
+        np.testing.assert_allclose(fake, real, atol=2e-5)
 
 
 def test_far_outside_training_has_no_surface(session: ort.InferenceSession) -> None:
