@@ -39,8 +39,9 @@ def extract_mesh(plan: GridPlan, values: np.ndarray, cell_mask: np.ndarray | Non
     return Mesh(vertices, faces.astype(np.uint32))
 
 
-def face_normals(mesh: Mesh) -> np.ndarray:
-    """Area-weighted vertex normals from the faces (not normalised) [V,3]."""
+def mesh_vertex_normals(mesh: Mesh) -> np.ndarray:
+    """Vertex normals [V,3] of the mesh itself: each the sum of its faces' area-weighted normals (not
+    normalised)."""
     v = mesh.vertices.astype(np.float64)
     f = mesh.faces.astype(np.int64)
     cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])

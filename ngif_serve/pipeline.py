@@ -16,7 +16,7 @@ import numpy as np
 from ngif_serve.extraction import SdfFn, sample_sdf
 from ngif_serve.glb import encode_glb
 from ngif_serve.grid import GridPlan, plan_grid
-from ngif_serve.meshing import Mesh, MeshTooLargeError, extract_mesh, face_normals, unit_normals
+from ngif_serve.meshing import Mesh, MeshTooLargeError, extract_mesh, mesh_vertex_normals, unit_normals
 from ngif_serve.runtime import Body, ModelRuntime
 from ngif_serve.timing import Deadline, StageTimer
 
@@ -48,8 +48,8 @@ def extract(
     max_faces: int | None = None,
 ) -> Surface:
     """Narrow-band sampling of ``sdf`` on ``plan``, marching cubes, then unit normals: ``normals`` at
-    the vertices (``None``: the faces'), unusable rows replaced by the faces'. ``timer`` gets stages
-    grid, mc and normals; ``check`` runs between them. Raises ``EmptySurfaceError``, and
+    the vertices (``None``: the mesh's own vertex normals), unusable rows replaced by the mesh's.
+    ``timer`` gets stages grid, mc and normals; ``check`` runs between them. Raises ``EmptySurfaceError``, and
     ``MeshTooLargeError`` past ``max_faces`` (before any normal is computed)."""
     timer = StageTimer() if timer is None else timer
     with timer.stage("grid"):
@@ -61,7 +61,7 @@ def extract(
         raise MeshTooLargeError(f"{len(mesh.faces)} faces, over this server's cap of {max_faces}")
     check()
     with timer.stage("normals"):
-        fallback = face_normals(mesh)
+        fallback = mesh_vertex_normals(mesh)
         raw = fallback if normals is None else normals(mesh.vertices)
         unit = unit_normals(raw, fallback)
     return Surface(mesh, unit, field.queries)

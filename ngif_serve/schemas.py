@@ -77,7 +77,7 @@ class AnimateRequest(BaseModel):
     )
     normals: Literal["network", "mesh"] = Field(
         default="network",
-        description="'network': the model's normal output; 'mesh': area-weighted face normals.",
+        description="'network': the model's normal output; 'mesh': the mesh's area-weighted vertex normals.",
     )
 
     def capped(self, max_resolution: int) -> AnimateRequest:

@@ -21,7 +21,7 @@ from ngif_serve.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import evaluate_meshes
 from ngif_train.evaluation.reconstruct import posed_joints, reconstruct, sdf_function
-from ngif_train.model.checkpoint import ModelInfo, load_checkpoint, save_checkpoint
+from ngif_train.model.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint
 from ngif_train.model.config import to_dict
 from ngif_train.model.neural_gif import NeuralGIF
 from ngif_train.training.config import smoke_config
@@ -30,7 +30,7 @@ POSE = np.zeros(72)
 POSE[[5, 8, 50]] = 0.4, -0.4, 0.6  # hips apart, left shoulder raised
 BETAS = np.array([0.5, -0.3, 0, 0, 0, 0, 0, 0, 0, 0], dtype=np.float64)
 TRANSL = np.array([0.1, 0.0, -0.2])
-INFO = ModelInfo(betas=(0.0,) * 10, bounds_margin=0.3)
+INFO = CheckpointInfo(betas=(0.0,) * 10, bounds_margin=0.3)
 
 
 @pytest.fixture(scope="module")

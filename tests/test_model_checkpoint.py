@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from ngif_train.body.mannequin import load_mannequin
-from ngif_train.model.checkpoint import CheckpointError, ModelInfo, load_checkpoint, save_checkpoint
+from ngif_train.model.checkpoint import CheckpointError, CheckpointInfo, load_checkpoint, save_checkpoint
 from ngif_train.model.config import ModelConfig, NetConfig, to_dict
 from ngif_train.model.neural_gif import NeuralGIF
 from ngif_train.training.config import RunConfig
@@ -14,7 +14,7 @@ def _saved(tmp_path, model_config: ModelConfig):
     torch.manual_seed(0)
     model = NeuralGIF(model_config, load_mannequin().skeleton)
     config = RunConfig(model=model_config)
-    info = ModelInfo(
+    info = CheckpointInfo(
         betas=(0.0,) * 10,
         bounds_margin=0.3,
         provenance={"steps": 5},

@@ -16,7 +16,7 @@ from ngif_serve.grid import plan_grid
 from ngif_serve.meshing import EmptySurfaceError
 from ngif_serve.pipeline import extract
 from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
-from ngif_train.model.checkpoint import ModelInfo
+from ngif_train.model.checkpoint import CheckpointInfo
 from ngif_train.model.neural_gif import NeuralGIF
 
 WeightsFn = Callable[[np.ndarray], np.ndarray]  # points (K, 3) → blend weights (K, 24), replacing f_w
@@ -82,7 +82,7 @@ def posed_joints(model: NeuralGIF, pose: np.ndarray, betas: np.ndarray, transl: 
 
 def reconstruct(
     model: NeuralGIF,
-    info: ModelInfo,
+    info: CheckpointInfo,
     pose: np.ndarray,
     betas: np.ndarray,
     transl: np.ndarray,
@@ -93,8 +93,8 @@ def reconstruct(
     fine_lipschitz: float = FINE_BAND_LIPSCHITZ,
 ) -> Reconstruction:
     """The mesh of one pose at `resolution` cells along the longest side of its box, as the server
-    makes it (network normals when the model has f_norm and its own f_w, else the faces'); an
-    empty mesh where the server answers `EmptySurfaceError`."""
+    makes it (network normals when the model has f_norm and its own f_w, else the mesh's own vertex
+    normals); an empty mesh where the server answers `EmptySurfaceError`."""
     start = time.perf_counter()
     plan = plan_grid(posed_joints(model, pose, betas, transl), info.bounds_margin, resolution)
     model_sdf = sdf_function(model, pose, betas, transl, weights)

@@ -34,7 +34,7 @@ class CheckpointError(NgifError, ValueError):
 
 
 @dataclass(frozen=True)
-class ModelInfo:
+class CheckpointInfo:
     """What a trained model knows about its subject and where its surface lies.
 
     The surface of any pose lies inside the bounding box of the posed joints grown by
@@ -56,7 +56,7 @@ class Checkpoint:
 
     model: NeuralGIF
     config: dict[str, Any]
-    info: ModelInfo
+    info: CheckpointInfo
     training: dict[str, Any] | None
 
 
@@ -64,7 +64,7 @@ def save_checkpoint(
     path: str | Path,
     model: NeuralGIF,
     config: dict[str, Any],
-    info: ModelInfo,
+    info: CheckpointInfo,
     training: dict[str, Any] | None = None,
 ) -> None:
     """Write a checkpoint atomically (a kill leaves the previous file intact)."""
@@ -119,7 +119,7 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         )
         model.load_state_dict(payload["state_dict"])
         raw = payload["info"]
-        info = ModelInfo(
+        info = CheckpointInfo(
             betas=tuple(float(b) for b in raw["betas"]),
             bounds_margin=float(raw["bounds_margin"]),
             provenance=dict(raw["provenance"]),

@@ -21,7 +21,7 @@ from tqdm import tqdm
 import ngif_train
 from ngif_train.atomic import atomic_write_text
 from ngif_train.errors import NgifError
-from ngif_train.model.checkpoint import Checkpoint, ModelInfo, load_checkpoint, save_checkpoint
+from ngif_train.model.checkpoint import Checkpoint, CheckpointInfo, load_checkpoint, save_checkpoint
 from ngif_train.model.config import from_dict, to_dict
 from ngif_train.model.neural_gif import NeuralGIF
 from ngif_train.training.config import RunConfig, StageConfig, check_config, load_config
@@ -182,7 +182,7 @@ class Trainer:
                 self.log.plot()
 
     def _save(self, final: bool, training: dict[str, Any] | None = None) -> Path:
-        info = ModelInfo(
+        info = CheckpointInfo(
             betas=tuple(float(b) for b in self.data.body.betas),
             bounds_margin=self.data.bounds_margin,
             provenance=self._provenance(),
