@@ -97,6 +97,7 @@ def _headers(result: Animation, timer: StageTimer) -> dict[str, str]:
         "X-Ngif-Queries-Dense": str(result.dense_queries),
         "X-Ngif-Vertices": str(len(result.mesh.vertices)),
         "X-Ngif-Faces": str(len(result.mesh.faces)),
+        "X-Ngif-Normals": result.normals,
     }
 
 

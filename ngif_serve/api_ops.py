@@ -64,7 +64,8 @@ async def ready(request: Request) -> JSONResponse:
     responses={404: {"description": "Unknown model."}, 503: {"description": "Not loaded."}},
 )
 async def model_metadata(name: str, request: Request) -> dict[str, Any]:
-    """Model metadata: tensors, version and the ``ngif.*`` properties of the ONNX file (names, no paths)."""
+    """Model metadata: tensors, version, the normals every mesh gets ("network", or "mesh" for a
+    graph without a normals output) and the ``ngif.*`` properties of the ONNX file (names, no paths)."""
     state: ServerState = request.app.state.ngif
     if name != MODEL_NAME:
         raise ApiError(404, "not_found", f"unknown model name (this server serves {MODEL_NAME!r})")
@@ -78,8 +79,9 @@ async def model_metadata(name: str, request: Request) -> dict[str, Any]:
         "versions": [info.version],
         "platform": "onnxruntime_onnx",
         "inputs": _tensors(INPUTS),
-        "outputs": _tensors(OUTPUTS),
+        "outputs": _tensors({name: OUTPUTS[name] for name in info.outputs}),
         "parameters": {
+            "normals": "network" if info.network_normals else "mesh",
             "file": _public(info.path),
             "file_sha256": info.file_sha256,
             "metadata": _public(info.metadata),

@@ -20,6 +20,7 @@ from ngif_serve.contract import (
     INPUTS,
     JOINT_NAMES_KEY,
     JSON_KEYS,
+    OPTIONAL_OUTPUTS,
     OUTPUTS,
     REQUIRED_KEYS,
     VERSION_KEY,
@@ -42,6 +43,12 @@ class ModelInfo:
     joint_names: list[str]
     default_betas: list[float]  # the subject's (``ngif.default_betas``; zeros when absent)
     metadata: dict[str, Any]  # the ngif.* properties, JSON ones parsed
+    outputs: tuple[str, ...]  # the contract's outputs the graph has, in contract order
+
+    @property
+    def network_normals(self) -> bool:
+        """Whether the graph has a normals output (an ``ngif-export --sdf-only`` graph has not)."""
+        return "normals" in self.outputs
 
 
 def _dims(value: onnx.ValueInfoProto) -> list[int | str]:
@@ -49,9 +56,15 @@ def _dims(value: onnx.ValueInfoProto) -> list[int | str]:
     return [d.dim_value if d.HasField("dim_value") else (d.dim_param or "?") for d in shape.dim]
 
 
-def _check_io(values: list[onnx.ValueInfoProto], expected: dict[str, list], kind: str) -> None:
+def _check_io(
+    values: list[onnx.ValueInfoProto], expected: dict[str, list], kind: str, optional: tuple[str, ...] = ()
+) -> tuple[str, ...]:
+    """The names of ``expected`` in ``values``, each checked (type, shape); raises where one that is
+    not ``optional`` is absent."""
     found = {v.name: v for v in values}
-    for name, dims in expected.items():
+    present = tuple(name for name in expected if name in found or name not in optional)
+    for name in present:
+        dims = expected[name]
         if name not in found:
             raise ModelError(f"{kind} '{name}' missing (has {sorted(found)})")
         value = found[name]
@@ -63,6 +76,7 @@ def _check_io(values: list[onnx.ValueInfoProto], expected: dict[str, list], kind
         )
         if not fixed_ok:
             raise ModelError(f"{kind} '{name}' has shape {got}, expected {dims}")
+    return present
 
 
 def _is_number(value: object) -> bool:
@@ -121,7 +135,7 @@ def _read(path: Path) -> tuple[onnx.ModelProto, ModelInfo]:
         first_line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ModelError(f"not a valid ONNX model ({first_line})") from exc
     _check_io(list(model.graph.input), INPUTS, "input")
-    _check_io(list(model.graph.output), OUTPUTS, "output")
+    outputs = _check_io(list(model.graph.output), OUTPUTS, "output", OPTIONAL_OUTPUTS)
     meta, margin = _metadata(model)
     problem = digest_problem(model, meta[DIGEST_KEY]) if DIGEST_KEY in meta else None
     if problem:
@@ -134,6 +148,7 @@ def _read(path: Path) -> tuple[onnx.ModelProto, ModelInfo]:
         joint_names=list(meta[JOINT_NAMES_KEY]),
         default_betas=_default_betas(meta),
         metadata=meta,
+        outputs=outputs,
     )
     return model, info
 

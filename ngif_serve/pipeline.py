@@ -69,10 +69,11 @@ def extract(
 
 @dataclass(frozen=True)
 class Animation:
-    """The encoded mesh and what it cost."""
+    """The encoded mesh, the normals it carries, and what it cost."""
 
     glb: bytes
     mesh: Mesh
+    normals: NormalsMode
     grid_queries: int
     normal_queries: int
     dense_queries: int
@@ -89,8 +90,11 @@ def animate(
     fine_lipschitz: float,
     max_faces: int | None = None,
 ) -> Animation:
-    """Run the whole pipeline; raises ``EmptySurfaceError``, ``MeshTooLargeError`` (past
-    ``max_faces``), ``DeadlineExceededError`` or ``ClientGoneError``."""
+    """Run the whole pipeline, with mesh normals where the model has no normals output; raises
+    ``EmptySurfaceError``, ``MeshTooLargeError`` (past ``max_faces``), ``DeadlineExceededError`` or
+    ``ClientGoneError``."""
+    if not runtime.info.network_normals:
+        normals = "mesh"
     with timer.stage("joints"):
         joints = runtime.joints(body)
     plan = plan_grid(joints, runtime.info.bounds_margin, resolution)
@@ -121,6 +125,7 @@ def animate(
     return Animation(
         glb=glb,
         mesh=surface.mesh,
+        normals=normals,
         grid_queries=surface.grid_queries,
         normal_queries=len(surface.mesh.vertices) if normals == "network" else 0,
         dense_queries=plan.node_count,

@@ -1,4 +1,5 @@
-"""onnxruntime sessions for one model: SDF-only, normals-only and joints-only cuts of its graph.
+"""onnxruntime sessions for one model: SDF-only, normals-only (where the graph has normals) and
+joints-only cuts of its graph.
 
 Chunks of points run side by side on a pool of worker threads, each call on one core: the graph
 is many small ops (24-joint features, 128-wide layers) that onnxruntime's intra-op threads split
@@ -99,7 +100,9 @@ class ModelRuntime:
         self.threads = threads
         self.chunk_points = chunk_points
         self.pool = ThreadPoolExecutor(threads, thread_name_prefix="ngif-onnx")
-        self.normals_graph = GraphSession(prune_to_outputs(model, ["normals"]), options)
+        self.normals_graph = (
+            GraphSession(prune_to_outputs(model, ["normals"]), options) if info.network_normals else None
+        )
         self.sdf_graph = GraphSession(prune_to_outputs(model, ["sdf"]), options)
         self.joints_graph = GraphSession(prune_to_outputs(model, ["joints"]), options)
 
@@ -131,11 +134,18 @@ class ModelRuntime:
         return self._chunked(self.sdf_graph, "sdf", body, points, check)
 
     def normals(self, body: Body, points: np.ndarray, check: Callable[[], None]) -> np.ndarray:
-        """Network normals [M,3] at world points (the graph without the SDF-only part)."""
+        """Network normals [M,3] at world points (the graph without the SDF-only part); only for a
+        model with ``info.network_normals``."""
+        if self.normals_graph is None:
+            raise ValueError(f"{self.info.path}: the graph has no normals output")
         return self._chunked(self.normals_graph, "normals", body, points, check)
 
     def outputs(self, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """SDF and normals at ``feeds["points"]`` for the body in ``feeds`` (the graph's input names)."""
+        """SDF (and network normals, where the graph has them) at ``feeds["points"]`` for the body in
+        ``feeds`` (the graph's input names)."""
         body = Body(feeds["pose"], feeds["betas"], feeds["transl"])
         points = feeds["points"]
-        return {"sdf": self.sdf(body, points, _unbounded), "normals": self.normals(body, points, _unbounded)}
+        out = {"sdf": self.sdf(body, points, _unbounded)}
+        if self.info.network_normals:
+            out["normals"] = self.normals(body, points, _unbounded)
+        return out

@@ -77,7 +77,8 @@ class AnimateRequest(BaseModel):
     )
     normals: Literal["network", "mesh"] = Field(
         default="network",
-        description="'network': the model's normal output; 'mesh': the mesh's area-weighted vertex normals.",
+        description="'network': the model's normal output; 'mesh': the mesh's area-weighted vertex normals "
+        "(a model without a normals output always gives 'mesh').",
     )
 
     def capped(self, max_resolution: int) -> AnimateRequest:

@@ -13,7 +13,16 @@ import numpy as np
 import onnx
 import pytest
 import torch
-from serve.serve_helpers import ServerProcess, flip_weight_bytes, readiness, without_metadata
+from serve.serve_helpers import (
+    ServerProcess,
+    animate,
+    call,
+    decode_glb,
+    flip_weight_bytes,
+    readiness,
+    validate_glb,
+    without_metadata,
+)
 
 from ngif_export.metadata import file_sha256, read_metadata
 from ngif_export.parity import ParityError, check_parity, parity_poses, session
@@ -145,11 +154,17 @@ def test_triton_repository_matches_the_graph(exported) -> None:
     assert list(config.input[0].dims) == [-1, 3]
 
 
-def test_sdf_only_graph_matches_the_full_one(exported, trained: Path, tmp_path: Path) -> None:
-    out = tmp_path / "sdf.onnx"
+@pytest.fixture(scope="module")
+def sdf_only(trained: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny model exported with ``--sdf-only``."""
+    out = tmp_path_factory.mktemp("sdf_only") / "sdf.onnx"
     r = _export(trained, out, "--sdf-only", "--parity-points", "2000")
     assert r.returncode == 0, r.stderr
-    sdf_sess, full = session(out), session(exported[0])
+    return out
+
+
+def test_sdf_only_graph_matches_the_full_one(exported, sdf_only: Path) -> None:
+    sdf_sess, full = session(sdf_only), session(exported[0])
     assert [o.name for o in sdf_sess.get_outputs()] == ["sdf", "joints"]
     feeds = {
         "points": np.random.default_rng(0).uniform(-1, 1, (500, 3)).astype(np.float32),
@@ -158,6 +173,31 @@ def test_sdf_only_graph_matches_the_full_one(exported, trained: Path, tmp_path: 
         "transl": np.zeros(3, np.float32),
     }
     assert np.allclose(sdf_sess.run(["sdf"], feeds)[0], full.run(["sdf"], feeds)[0], atol=1e-6)
+
+
+def test_the_server_serves_an_sdf_only_graph_with_mesh_normals(sdf_only: Path, tmp_path: Path) -> None:
+    """The real server on the ``--sdf-only`` export: ready; its model info lists no normals output and
+    says mesh normals; a request for network normals gets a valid GLB whose normals are the mesh's."""
+    server = ServerProcess(tmp_path, "--model", str(sdf_only), "--threads", "1")
+    try:
+        info = call(server.port, "GET", "/v2/models/ngif").json()
+        reply = animate(server.port, [0.0] * 72, resolution=64, normals="network")
+    finally:
+        server.stop()
+    assert [t["name"] for t in info["outputs"]] == ["sdf", "joints"]
+    assert info["parameters"]["normals"] == "mesh"
+    assert reply.status == 200, reply.body[:300]
+    assert reply.headers["x-ngif-normals"] == "mesh" and reply.headers["x-ngif-queries-normals"] == "0"
+    (tmp_path / "sdf_only.glb").write_bytes(reply.body)
+    report = validate_glb(tmp_path / "sdf_only.glb")
+    assert report["errors"] == 0, report["messages"]
+    mesh = decode_glb(reply.body)
+    assert len(mesh.faces) > 100
+    area_weighted = np.zeros((len(mesh.vertices), 3))
+    for corner in mesh.faces.T:
+        np.add.at(area_weighted, corner, mesh.face_normals * mesh.area_faces[:, None])
+    area_weighted /= np.linalg.norm(area_weighted, axis=1, keepdims=True)
+    assert np.percentile((mesh.vertex_normals * area_weighted).sum(axis=1), 1) > 0.9999
 
 
 @pytest.mark.parametrize("kind", ["missing", "truncated", "foreign", "wrong suffix"])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import http.client
+import io
 import json
 import os
 import shutil
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+import trimesh
 
 REPO = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
@@ -64,6 +66,13 @@ def animate_bytes(pose: list[float], rid: str, **fields: object) -> bytes:
         f"Content-Length: {len(body)}\r\nX-Request-ID: {rid}\r\n\r\n"
     )
     return head.encode() + body
+
+
+def decode_glb(body: bytes) -> trimesh.Trimesh:
+    """The one mesh of a GLB reply, as stored (vertices, faces and normals unprocessed)."""
+    scene = trimesh.load(io.BytesIO(body), file_type="glb", process=False)
+    (mesh,) = scene.geometry.values()
+    return mesh
 
 
 def animate(port: int, pose: list[float], **fields: object) -> Reply:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import json
 import re
 import struct
@@ -13,15 +12,9 @@ import numpy as np
 import pytest
 import trimesh
 from fake_model import POSES, write_fake_model
-from serve_helpers import ServerProcess, animate, call, validate_glb
+from serve_helpers import ServerProcess, animate, call, decode_glb, validate_glb
 
 STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
-
-
-def decode(body: bytes) -> trimesh.Trimesh:
-    scene = trimesh.load(io.BytesIO(body), file_type="glb", process=False)
-    (mesh,) = scene.geometry.values()
-    return mesh
 
 
 @pytest.mark.parametrize("pose", sorted(POSES))
@@ -29,7 +22,7 @@ def test_animate_poses(server: ServerProcess, pose: str) -> None:
     reply = animate(server.port, POSES[pose], resolution=96, transl=[0.3, 0.0, -0.2], betas=[0.5])
     assert reply.status == 200, reply.body[:300]
     assert reply.headers["content-type"] == "model/gltf-binary"
-    mesh = decode(reply.body)
+    mesh = decode_glb(reply.body)
     assert len(mesh.faces) == int(reply.headers["x-ngif-faces"]) > 1000
     assert mesh.is_watertight and mesh.volume > 0.03
     np.testing.assert_allclose(np.linalg.norm(mesh.vertex_normals, axis=1), 1, atol=1e-5)
@@ -45,9 +38,9 @@ def test_animate_poses(server: ServerProcess, pose: str) -> None:
 def test_pose_forms_and_translation(server: ServerProcess) -> None:
     flat = POSES["walk"]
     nested = [flat[i : i + 3] for i in range(0, 72, 3)]
-    a = decode(animate(server.port, flat, resolution=64).body)
-    b = decode(animate(server.port, nested, resolution=64).body)
-    c = decode(animate(server.port, flat, resolution=64, transl=[1.0, 2.0, 3.0]).body)
+    a = decode_glb(animate(server.port, flat, resolution=64).body)
+    b = decode_glb(animate(server.port, nested, resolution=64).body)
+    c = decode_glb(animate(server.port, flat, resolution=64, transl=[1.0, 2.0, 3.0]).body)
     np.testing.assert_array_equal(a.vertices, b.vertices)
     np.testing.assert_allclose(c.bounds.mean(axis=0) - a.bounds.mean(axis=0), [1, 2, 3], atol=0.03)
 
@@ -56,7 +49,7 @@ def test_mesh_normals_choice_needs_no_network_queries(server: ServerProcess) -> 
     reply = animate(server.port, POSES["a_pose"], resolution=64, normals="mesh")
     assert reply.status == 200
     assert reply.headers["x-ngif-queries-normals"] == "0"
-    np.testing.assert_allclose(np.linalg.norm(decode(reply.body).vertex_normals, axis=1), 1, atol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(decode_glb(reply.body).vertex_normals, axis=1), 1, atol=1e-5)
 
 
 def test_khronos_validator_accepts_the_glb(server: ServerProcess, tmp_path: Path) -> None:
@@ -74,7 +67,7 @@ def test_concurrent_requests_get_their_own_mesh(server: ServerProcess) -> None:
         replies = list(pool.map(lambda n: animate(server.port, POSES[n], resolution=64), names))
     for name, reply in zip(names, replies, strict=True):
         assert reply.status == 200
-        np.testing.assert_array_equal(decode(reply.body).vertices, decode(solo[name]).vertices)
+        np.testing.assert_array_equal(decode_glb(reply.body).vertices, decode_glb(solo[name]).vertices)
 
 
 def test_empty_surface_is_a_documented_422(server: ServerProcess) -> None:
