@@ -11,7 +11,7 @@ import scipy.sparse
 import torch
 from scipy.spatial.transform import Rotation
 
-from ngif_train.body.mannequin import load_mannequin, mannequin_pose
+from ngif_train.body.mannequin import load_mannequin
 from ngif_train.body.rotations import axis_angle_to_matrix
 from ngif_train.body.skeleton import Skeleton
 from ngif_train.body.smpl_file import load_smpl
@@ -30,6 +30,23 @@ def test_rodrigues_matches_scipy_and_is_exact_at_zero() -> None:
     assert torch.isfinite(x.grad).all()
 
 
+def _mannequin_pose(pose: np.ndarray, transl: np.ndarray) -> dict[str, np.ndarray]:
+    """mannequin-x parameters for one SMPL pose (72,) and translation (3,).
+
+    SMPL's root orientation turns about the root joint, which is mannequin-x's `pelvis_rotation`
+    (its `global_rotation` turns about the origin). mannequin-x has no rotation for SMPL joints
+    22/23 (the hands): those entries must be zero for the two to agree.
+    """
+    return {
+        "body_pose": np.asarray(pose[3:66], dtype=np.float64).reshape(21, 3),
+        "hand_pose": np.zeros((30, 3)),
+        "head_pose": np.zeros((3, 3)),
+        "pelvis_rotation": np.asarray(pose[:3], dtype=np.float64),
+        "global_rotation": np.zeros(3),
+        "global_translation": np.asarray(transl, dtype=np.float64),
+    }
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_fk_and_skinning_reproduce_mannequin_x(seed: int) -> None:
     from mannequin import Mannequin
@@ -43,7 +60,7 @@ def test_fk_and_skinning_reproduce_mannequin_x(seed: int) -> None:
         pose[66:] = 0.0  # mannequin-x has no rotation for SMPL's hand joints
         transl = rng.normal(0, 0.5, 3)
         vertices, joints = body.pose(pose, transl)
-        params = mannequin_pose(pose, transl) | {"shape": betas.astype(np.float32)}
+        params = _mannequin_pose(pose, transl) | {"shape": betas.astype(np.float32)}
         assert np.abs(vertices[0] - figure.vertices(params)).max() <= 1e-5
         assert np.abs(joints[0] - figure.joint_transforms(params)[:24, :3, 3]).max() <= 1e-5
 

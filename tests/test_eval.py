@@ -6,13 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from smoke_run import smoke_config
 
 from ngif_train.data.layout import SubjectDir, read_mesh
 from ngif_train.evaluation.cli import main
 from ngif_train.evaluation.evaluate import EvalSettings
 from ngif_train.evaluation.metrics import evaluate_meshes
 from ngif_train.training.ablations import ABLATIONS, ablation_config, variant
-from ngif_train.training.config import RunConfig, smoke_config
+from ngif_train.training.config import RunConfig
 from ngif_train.training.trainer import open_run
 
 

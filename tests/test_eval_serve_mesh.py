@@ -10,6 +10,7 @@ import pytest
 import torch
 import trimesh
 from scipy.spatial import cKDTree
+from smoke_run import smoke_config
 
 from ngif_export.onnx_export import export_graph
 from ngif_serve.grid import plan_grid
@@ -24,7 +25,6 @@ from ngif_train.evaluation.reconstruct import posed_joints, reconstruct, sdf_fun
 from ngif_train.model.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint
 from ngif_train.model.config import to_dict
 from ngif_train.model.neural_gif import NeuralGIF
-from ngif_train.training.config import smoke_config
 
 POSE = np.zeros(72)
 POSE[[5, 8, 50]] = 0.4, -0.4, 0.6  # hips apart, left shoulder raised

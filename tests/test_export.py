@@ -23,13 +23,13 @@ from serve.serve_helpers import (
     validate_glb,
     without_metadata,
 )
+from smoke_run import smoke_config
 
-from ngif_export.metadata import file_sha256, read_metadata
+from ngif_export.metadata import file_sha256
 from ngif_export.parity import ParityError, check_parity, parity_poses, session
 from ngif_export.triton import graph_signature, parse_config
 from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, graph_digest
 from ngif_train.model.checkpoint import load_checkpoint
-from ngif_train.training.config import smoke_config
 from ngif_train.training.trainer import open_run
 
 
@@ -38,6 +38,11 @@ def trained(tiny_subject: Path, tmp_path_factory: pytest.TempPathFactory) -> Pat
     """A tiny model trained for real on the tiny subject: its checkpoint path."""
     run = tmp_path_factory.mktemp("export_run")
     return open_run(smoke_config(), tiny_subject, run, resume=False).run(progress=False)
+
+
+def read_metadata(path: Path) -> dict[str, str]:
+    """The metadata_props of an .onnx file."""
+    return {p.key: p.value for p in onnx.load(str(path), load_external_data=False).metadata_props}
 
 
 def _export(ckpt: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:

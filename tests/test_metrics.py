@@ -96,7 +96,6 @@ def test_table_means_per_group_and_overall() -> None:
     assert lines[2] == "| walk | 2 | 2.00 | 2.00 | 2.00 | 0.200 | 20.00 | 1.00 | 2.00 |"
     assert lines[3] == "| jump | 1 | 8.00 | 8.00 | 8.00 | 0.800 | 80.00 | 4.00 | 8.00 |"
     assert lines[4] == "| **all** | 3 | 4.00 | 4.00 | 4.00 | 0.400 | 40.00 | 2.00 | 4.00 |"
-    assert metrics(2.0).as_dict()["iou"] == 0.2
 
 
 def test_detached_blob_is_ghost_area_and_one_ghost_component() -> None:

@@ -98,4 +98,5 @@ def test_default_sdf_path_is_under_half_a_mflop_and_matches_a_flop_counter() -> 
     assert abs(measured - flops.sdf_path) / flops.sdf_path < 0.01
     with FlopCounterMode(display=False) as counter, torch.no_grad():
         model.sdf_and_normals(torch.randn(n, 3), torch.zeros(72), torch.zeros(10), torch.zeros(3))
-    assert abs(counter.get_total_flops() / n - flops.with_normals) / flops.with_normals < 0.01
+    with_normals = flops.sdf_path + flops.normals
+    assert abs(counter.get_total_flops() / n - with_normals) / with_normals < 0.01

@@ -9,7 +9,7 @@ import trimesh
 from matplotlib.figure import Figure
 
 from ngif_train.body.mannequin import load_mannequin
-from ngif_train.viz.render import BACKGROUND, VIEWS, render_turntable, render_views, yaw_view
+from ngif_train.viz.render import BACKGROUND, VIEWS, render_views, yaw_view
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +46,9 @@ def test_views_are_right_handed_rotations() -> None:
     np.testing.assert_allclose(VIEWS["front"].rotation, yaw_view(0).rotation)
 
 
-def test_turntable_strip_and_empty_mesh(tmp_path: Path, body: trimesh.Trimesh) -> None:
-    out = render_turntable(body, tmp_path / "turn.png", n_views=4, panel_px=(100, 150))
+def test_strip_of_yaw_views_and_empty_mesh(tmp_path: Path, body: trimesh.Trimesh) -> None:
+    views = [yaw_view(90.0 * k) for k in range(4)]
+    out = render_views([body], tmp_path / "turn.png", views=views, panel_px=(100, 150))
     assert mpimg.imread(out).shape[:2] == (150, 400)
     empty = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
     out = render_views([empty, body], tmp_path / "empty.png", views=("front",), titles=["pred", "gt"])

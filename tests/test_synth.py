@@ -9,7 +9,7 @@ from viewer_presets import viewer_presets
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.body.skinning import skin_points
 from ngif_train.synth.garment import DressStyle, dress_mesh
-from ngif_train.synth.joint_limits import within_limits
+from ngif_train.synth.joint_limits import JOINT_LIMITS
 from ngif_train.synth.motions import (
     FAMILIES,
     MOTIONS,
@@ -30,12 +30,20 @@ def body():
     return load_mannequin()
 
 
+def _within_limits(poses: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
+    """Per frame, whether every component of poses (N, 72) lies in JOINT_LIMITS."""
+    p = poses.reshape(-1, 24, 3)
+    return np.all(
+        (p >= JOINT_LIMITS[..., 0] - tolerance) & (p <= JOINT_LIMITS[..., 1] + tolerance), axis=(1, 2)
+    )
+
+
 def test_motion_library_is_plausible(body) -> None:
     assert len(TRAIN_MOTIONS) >= 40 and sum(MOTIONS[m].frames for m in TRAIN_MOTIONS) >= 1000
     assert len(TEST_MOTIONS) >= 8 and OOD_MOTIONS == ("run", "kick")
     for name in MOTIONS:
         poses, trans = motion_frames(name, body.skeleton, n_frames=96)
-        assert within_limits(poses).all(), name
+        assert _within_limits(poses).all(), name
         step = np.abs(np.diff(poses, axis=0)).max()
         assert step < 0.4, f"{name} jumps by {step:.2f} rad between frames"
         assert np.isfinite(trans).all()

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import pytest
 import torch
+from smoke_run import smoke_config
 
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.training import trainer as trainer_module
 from ngif_train.training.cli import main
-from ngif_train.training.config import smoke_config
 from ngif_train.training.trainer import open_run
 
 

@@ -17,23 +17,6 @@ from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS
 _HAND_JOINTS = (22, 23)
 
 
-def mannequin_pose(pose: np.ndarray, transl: np.ndarray) -> dict[str, np.ndarray]:
-    """mannequin-x parameters for one SMPL pose (72,) and translation (3,).
-
-    SMPL's root orientation turns about the root joint, which is mannequin-x's `pelvis_rotation`
-    (its `global_rotation` turns about the origin). mannequin-x has no rotation for SMPL joints
-    22/23 (the hands): those entries must be zero for the two to agree.
-    """
-    return {
-        "body_pose": np.asarray(pose[3:66], dtype=np.float64).reshape(21, 3),
-        "hand_pose": np.zeros((30, 3)),
-        "head_pose": np.zeros((3, 3)),
-        "pelvis_rotation": np.asarray(pose[:3], dtype=np.float64),
-        "global_rotation": np.zeros(3),
-        "global_translation": np.asarray(transl, dtype=np.float64),
-    }
-
-
 @lru_cache(maxsize=8)
 def _load(betas: tuple[float, ...]) -> BodyModel:
     from mannequin import Mannequin

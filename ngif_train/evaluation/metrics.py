@@ -7,7 +7,7 @@ robust on meshes with small holes or self-intersections. Everything is determini
 """
 
 from collections.abc import Sequence
-from dataclasses import asdict, astuple, dataclass
+from dataclasses import astuple, dataclass
 
 import igl
 import numpy as np
@@ -37,9 +37,6 @@ class MeshMetrics:
     fscore: float
     ghost_pct: float
     ghost_components: float
-
-    def as_dict(self) -> dict[str, float]:
-        return asdict(self)
 
     @classmethod
     def mean(cls, items: Sequence["MeshMetrics"]) -> "MeshMetrics":

@@ -42,10 +42,6 @@ class FlopCount:
         """What a grid SDF query costs per point."""
         return self.skinning + self.geometry + self.displacement + self.sdf
 
-    @property
-    def with_normals(self) -> int:
-        return self.sdf_path + self.normals
-
 
 def _net(net: NetConfig | None, cond_dim: int, out_dim: int) -> int:
     if net is None:

@@ -40,11 +40,3 @@ _LIMITS: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, 
 
 # (24, 3, 2): lower and upper bound of each axis-angle component, SMPL joint order.
 JOINT_LIMITS = np.array([_LIMITS[name] for name in JOINT_NAMES], dtype=np.float64)
-
-
-def within_limits(poses: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
-    """Per frame, whether every component of poses (N, 72) lies in JOINT_LIMITS."""
-    p = poses.reshape(-1, 24, 3)
-    return np.all(
-        (p >= JOINT_LIMITS[..., 0] - tolerance) & (p <= JOINT_LIMITS[..., 1] + tolerance), axis=(1, 2)
-    )

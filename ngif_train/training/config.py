@@ -5,10 +5,10 @@ it); `stages`, being a list, is replaced whole.
 """
 
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from ngif_train.model.config import ConfigError, ModelConfig, NetConfig, from_dict, to_dict
+from ngif_train.model.config import ConfigError, ModelConfig, from_dict, to_dict
 
 NETWORKS = ("skinning", "displacement", "sdf", "normals", "shape_displacement")
 
@@ -163,30 +163,3 @@ def load_config(path: Path | None) -> RunConfig:
         config = from_dict(RunConfig, raw, str(path))
     check_config(config)
     return config
-
-
-def smoke_config(
-    steps: tuple[int, int, int, int] = (20, 60, 40, 20), checkpoint_every: int = 20
-) -> RunConfig:
-    """A seconds-long run of every stage with tiny networks: for tests and smoke checks, not for quality."""
-    tiny = NetConfig(width=32, depth=2, octaves=2)
-    stages = tuple(
-        replace(stage, steps=n, lr=2e-3, lr_final=2e-4)
-        for stage, n in zip(default_stages(), steps, strict=True)
-    )
-    return RunConfig(
-        model=ModelConfig(
-            skinning=tiny, displacement=tiny, sdf=NetConfig(width=64, depth=3, octaves=4), normals=tiny
-        ),
-        train=TrainConfig(
-            frames_per_step=2,
-            points_per_frame=256,
-            surface_points_per_frame=64,
-            body_points_per_frame=128,
-            box_points_per_frame=64,
-            box_samples=1024,
-            checkpoint_every=checkpoint_every,
-            log_every=5,
-            stages=stages,
-        ),
-    )

@@ -98,27 +98,6 @@ def render_views(
     return out
 
 
-def render_turntable(
-    mesh: trimesh.Trimesh,
-    path: str | Path,
-    *,
-    n_views: int = 8,
-    title: str | None = None,
-    color: str | tuple[float, float, float] | None = None,
-    panel_px: tuple[int, int] = (240, 400),
-) -> Path:
-    """Write a one-row PNG strip of `n_views` cameras evenly spaced around +y, starting at the front."""
-    views = [yaw_view(360.0 * k / n_views) for k in range(n_views)]
-    return render_views(
-        [mesh],
-        path,
-        views=views,
-        titles=None if title is None else [title],
-        colors=None if color is None else [color],
-        panel_px=panel_px,
-    )
-
-
 def _framing(
     cam_verts: list[list[np.ndarray]], meshes: Sequence[trimesh.Trimesh], width: int, height: int
 ) -> tuple[list[np.ndarray], float]:
