@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ngif_train.cli_errors import run_cli
+from ngif_train.errors import UsageError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -48,7 +49,7 @@ def _main() -> None:
     from ngif_train.model.checkpoint import load_checkpoint
 
     if args.out.suffix != ".onnx":
-        raise ValueError(f"{args.out}: the output must be an .onnx file")
+        raise UsageError(f"{args.out}: the output must be an .onnx file")
     checkpoint = load_checkpoint(args.checkpoint)
     reports = []
 

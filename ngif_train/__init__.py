@@ -1,3 +1,5 @@
 """ngif_train: everything in torch — body kinematics, the synthetic subject, data, model, training."""
 
-__version__ = "0.1.0"
+from importlib.metadata import version
+
+__version__ = version("ngif")  # pyproject.toml's [project] version: the one source

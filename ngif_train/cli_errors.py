@@ -1,4 +1,5 @@
-"""Entry-point wrapper: expected failures end as one readable line and a non-zero exit code."""
+"""Entry-point wrapper: expected failures end as one readable line and a non-zero exit code; any
+other exception is a bug, and its traceback is kept."""
 
 import sys
 from collections.abc import Callable
@@ -7,10 +8,10 @@ from ngif_train.errors import NgifError
 
 
 def run_cli(prog: str, main: Callable[[], int | None]) -> int:
-    """Run `main`; NgifError, ValueError, OSError → `prog: error: …` on stderr and exit 2."""
+    """Run `main`; an NgifError → `prog: error: …` on stderr and exit 2."""
     try:
         return int(main() or 0)
-    except (NgifError, ValueError, OSError) as exc:
+    except NgifError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

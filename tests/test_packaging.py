@@ -43,3 +43,12 @@ def test_training_runs_the_torch_it_pins() -> None:
     (torch,) = [r for r in map(Requirement, train) if r.name == "torch"]
     assert [s.operator for s in torch.specifier] == ["=="]
     assert torch.specifier.contains(version("torch")), (str(torch), version("torch"))
+
+
+def test_one_version_source() -> None:
+    """Both packages report pyproject.toml's version, read from the installed distribution."""
+    import ngif_serve
+    import ngif_train
+
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert ngif_train.__version__ == ngif_serve.__version__ == version("ngif") == declared

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ngif_train.cli_errors import run_cli
+from ngif_train.errors import UsageError
 from ngif_train.synth.motions import MOTIONS, OOD_MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS
 from ngif_train.synth.subject import GARMENTS
 
@@ -86,7 +87,9 @@ def _synth(args: argparse.Namespace) -> None:
     from ngif_train.data.synthesize import synthesize_subject
 
     if args.frames is not None and args.frames < 1:
-        raise ValueError("--frames must be at least 1")
+        raise UsageError("--frames must be at least 1")
+    if args.betas and not np.isfinite(args.betas).all():
+        raise UsageError("--betas must be finite numbers")
     r = synthesize_subject(
         args.out,
         motions=tuple(args.motions) if args.motions else None,
@@ -118,7 +121,7 @@ def _render(args: argparse.Namespace) -> None:
 
     meshes, titles = [], []
     if args.frames and not args.subject:
-        raise ValueError("--frames needs --subject")
+        raise UsageError("--frames needs --subject")
     for frame in args.frames:
         meshes.append(SubjectDir(args.subject).read_scan(frame))
         titles.append(frame)
@@ -126,7 +129,7 @@ def _render(args: argparse.Namespace) -> None:
         meshes.append(read_mesh(path))
         titles.append(path.name)
     if not meshes:
-        raise ValueError("nothing to render: give --subject with --frames, or --mesh")
+        raise UsageError("nothing to render: give --subject with --frames, or --mesh")
     render_views(meshes, args.out, views=tuple(args.views), titles=titles)
     print(f"render: wrote {args.out}")
 

@@ -17,7 +17,7 @@ from ngif_train.body.body_model import BodyModel
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.data.layout import Split, SubjectDir, SubjectParams
 from ngif_train.data.pose_file import read_pose_file
-from ngif_train.errors import DataError
+from ngif_train.errors import DataError, UsageError
 from ngif_train.parallel import complete_frames
 from ngif_train.synth.motions import MOTIONS, OOD_MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS, motion_frames
 from ngif_train.synth.scan import body_parts
@@ -122,7 +122,7 @@ def synthesize_subject(
 ) -> SynthReport:
     """Write (or complete) a synthetic subject under `root`; frames already written are kept."""
     if garment not in GARMENTS:
-        raise ValueError(f"unknown garment {garment!r}; choose from {', '.join(GARMENTS)}")
+        raise UsageError(f"unknown garment {garment!r}; choose from {', '.join(GARMENTS)}")
     start = time.perf_counter()
     subject = SubjectDir(root)
     if poses_file is not None:
@@ -136,7 +136,7 @@ def synthesize_subject(
         names = motions or TRAIN_MOTIONS + TEST_MOTIONS + OOD_MOTIONS
         unknown = [m for m in names if m not in MOTIONS]
         if unknown:
-            raise ValueError(f"unknown motion(s) {', '.join(unknown)}; known: {', '.join(MOTIONS)}")
+            raise UsageError(f"unknown motion(s) {', '.join(unknown)}; known: {', '.join(MOTIONS)}")
         body = load_mannequin(betas)
         params, split = frame_params(tuple(names), frames_per_motion, body)
     _check_same_subject(subject, params, garment, seed)

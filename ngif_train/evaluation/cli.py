@@ -19,6 +19,7 @@ from ngif_train.atomic import atomic_write_bytes, atomic_write_text
 from ngif_train.cli_errors import run_cli
 from ngif_train.data.layout import SubjectDir
 from ngif_train.data.pose_file import read_pose_file
+from ngif_train.errors import UsageError
 from ngif_train.evaluation.evaluate import EvalSettings, FrameResult, evaluate_frames, mesh_frame, results_csv
 from ngif_train.evaluation.table import metrics_table
 from ngif_train.model.checkpoint import Checkpoint, load_checkpoint
@@ -65,7 +66,7 @@ def _models(specs: list[str]) -> dict[str, Checkpoint]:
         checkpoint = load_checkpoint(Path(path))
         name = name or variant(checkpoint.model.config)
         if name in models:
-            raise ValueError(f"two models named {name!r}: name them NAME=CKPT")
+            raise UsageError(f"two models named {name!r}: name them NAME=CKPT")
         models[name] = checkpoint
     return models
 
@@ -94,7 +95,7 @@ def _evaluate(args: argparse.Namespace, models: dict[str, Checkpoint], settings:
     subject = SubjectDir(args.data)
     frames = tuple(args.frames) if args.frames else subject.frames(args.part)[:: max(args.every, 1)]
     if not frames:
-        raise ValueError(f"no frames to evaluate in part {args.part!r} of {args.data}")
+        raise UsageError(f"no frames to evaluate in part {args.part!r} of {args.data}")
     results: dict[str, list[FrameResult]] = {}
     for name, checkpoint in models.items():
         out = args.out / name
@@ -140,7 +141,7 @@ def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     torch.set_num_threads(max(args.threads, 1))
     if args.resolution < 8:
-        raise ValueError("--resolution must be at least 8")
+        raise UsageError("--resolution must be at least 8")
     settings = EvalSettings(resolution=args.resolution, fscore_threshold=args.fscore_threshold)
     models = _models(args.model)
     if args.poses:
