@@ -3,8 +3,7 @@ joints-only cuts of its graph.
 
 Chunks of points run side by side on a pool of worker threads, each call on one core: the graph
 is many small ops (24-joint features, 128-wide layers) that onnxruntime's intra-op threads split
-poorly, so one call per core gives 1.4–1.9× the points/s of one call on all cores
-(``bench/bench_serve.py`` prints both).
+poorly, so one call per core gives more points/s than one call on all cores (docs/benchmarks.md).
 """
 
 from __future__ import annotations

@@ -61,8 +61,8 @@ class Settings:
         default=available_cores(),
         metadata=_flag("network calls side by side, one core each; default: usable cores (cgroup quota)", 1),
     )
-    # 1024: as fast as 4096 side by side (bench_serve.py: within ±10 %), 17–20 % faster than 16384,
-    # and the small coarse levels still split over all workers
+    # Small enough that the coarse levels of the narrow band still split over all workers; larger
+    # chunks are no faster (docs/benchmarks.md)
     chunk_points: int = field(default=1024, metadata=_flag("points per network call", 1))
     band_lipschitz: float = field(
         default=BAND_LIPSCHITZ,
