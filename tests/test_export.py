@@ -13,7 +13,9 @@ import numpy as np
 import onnx
 import pytest
 import torch
+from scipy.spatial import cKDTree
 from serve.serve_helpers import (
+    Reply,
     ServerProcess,
     animate,
     call,
@@ -29,6 +31,7 @@ from ngif_export.metadata import file_sha256
 from ngif_export.parity import ParityError, check_parity, parity_poses, session
 from ngif_export.triton import graph_signature, parse_config
 from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, graph_digest
+from ngif_train.evaluation.reconstruct import reconstruct
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.training.trainer import open_run
 
@@ -180,15 +183,40 @@ def test_sdf_only_graph_matches_the_full_one(exported, sdf_only: Path) -> None:
     assert np.allclose(sdf_sess.run(["sdf"], feeds)[0], full.run(["sdf"], feeds)[0], atol=1e-6)
 
 
+def _serve_once(model: Path, tmp_path: Path, pose: list[float], **fields: object) -> tuple[dict, Reply]:
+    """Start the real server on ``model``, get its model info and one ``/animate`` reply, stop it."""
+    server = ServerProcess(tmp_path, "--model", str(model), "--threads", "1")
+    try:
+        info = call(server.port, "GET", "/v2/models/ngif").json()
+        return info, animate(server.port, pose, **fields)
+    finally:
+        server.stop()
+
+
+def test_export_then_serve_round_trip(exported, trained: Path, tmp_path: Path) -> None:
+    """ngif-export's file in the real server: the GLB decodes to the mesh that the torch checkpoint
+    gives through the same mesher (ngif-eval's reconstruct), with f_norm's normals."""
+    pose = parity_poses()["moderate"]
+    info, reply = _serve_once(exported[0], tmp_path, pose.tolist(), resolution=64, normals="network")
+    assert reply.status == 200, reply.body[:300]
+    assert info["parameters"]["normals"] == "network" and reply.headers["x-ngif-normals"] == "network"
+    served = decode_glb(reply.body)
+    checkpoint = load_checkpoint(trained)
+    ours = reconstruct(
+        checkpoint.model, checkpoint.info, pose, np.asarray(checkpoint.info.betas), np.zeros(3), 64
+    )
+    faces = len(served.faces)  # by count and place: see tests/test_eval_serve_mesh.py
+    assert faces > 100 and abs(len(ours.mesh.faces) - faces) <= 1e-3 * faces
+    to_ours, index = cKDTree(ours.mesh.vertices).query(served.vertices)
+    assert to_ours.max() < 1e-4 and cKDTree(served.vertices).query(ours.mesh.vertices)[0].max() < 1e-4
+    cosine = (served.vertex_normals * ours.mesh.vertex_normals[index]).sum(axis=1)
+    assert np.median(cosine) > 1 - 1e-5
+
+
 def test_the_server_serves_an_sdf_only_graph_with_mesh_normals(sdf_only: Path, tmp_path: Path) -> None:
     """The real server on the ``--sdf-only`` export: ready; its model info lists no normals output and
     says mesh normals; a request for network normals gets a valid GLB whose normals are the mesh's."""
-    server = ServerProcess(tmp_path, "--model", str(sdf_only), "--threads", "1")
-    try:
-        info = call(server.port, "GET", "/v2/models/ngif").json()
-        reply = animate(server.port, [0.0] * 72, resolution=64, normals="network")
-    finally:
-        server.stop()
+    info, reply = _serve_once(sdf_only, tmp_path, [0.0] * 72, resolution=64, normals="network")
     assert [t["name"] for t in info["outputs"]] == ["sdf", "joints"]
     assert info["parameters"]["normals"] == "mesh"
     assert reply.status == 200, reply.body[:300]
