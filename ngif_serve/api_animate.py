@@ -18,7 +18,7 @@ from ngif_serve.meshing import EmptySurfaceError, MeshTooLargeError
 from ngif_serve.pipeline import Animation, animate
 from ngif_serve.runtime import Body
 from ngif_serve.schemas import AnimateRequest, request_schema
-from ngif_serve.state import ServerState
+from ngif_serve.state import AppState, ServerState
 from ngif_serve.timing import Deadline, DeadlineExceededError, StageTimer
 
 _ERRORS = {
@@ -128,9 +128,8 @@ async def _watch_client(request: Request, deadline: Deadline) -> None:
     deadline.client_gone()
 
 
-async def animate_endpoint(request: Request) -> Response:
+async def animate_endpoint(request: Request, state: AppState) -> Response:
     """Animate the model for a pose and return the mesh as GLB."""
-    state: ServerState = request.app.state.ngif
     settings = state.settings
     body = await _read_body(request, settings.max_body_bytes, settings.body_timeout_s)
     req = _parse(body, settings.max_resolution)

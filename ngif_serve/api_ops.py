@@ -6,13 +6,13 @@ import json
 import re
 from typing import Any
 
-from fastapi import APIRouter, Request, Response
+from fastapi import APIRouter, Response
 from fastapi.responses import JSONResponse
 
 from ngif_serve.contract import INPUTS, OUTPUTS
 from ngif_serve.errors import ApiError
 from ngif_serve.metrics import CONTENT_TYPE
-from ngif_serve.state import ServerState
+from ngif_serve.state import AppState
 
 router = APIRouter()
 MODEL_NAME = "ngif"
@@ -51,9 +51,8 @@ async def live() -> dict[str, bool]:
 @router.get(
     "/v2/health/ready", responses={503: {"description": "Model not loaded, warming up, or draining."}}
 )
-async def ready(request: Request) -> JSONResponse:
+async def ready(state: AppState) -> JSONResponse:
     """200 once the model is loaded and warmed up; 503 before that, on a broken model and while draining."""
-    state: ServerState = request.app.state.ngif
     if state.ready:
         return JSONResponse({"ready": True})
     return JSONResponse({"ready": False, "reason": state.reason()}, status_code=503)
@@ -63,10 +62,9 @@ async def ready(request: Request) -> JSONResponse:
     "/v2/models/{name}",
     responses={404: {"description": "Unknown model."}, 503: {"description": "Not loaded."}},
 )
-async def model_metadata(name: str, request: Request) -> dict[str, Any]:
+async def model_metadata(name: str, state: AppState) -> dict[str, Any]:
     """Model metadata: tensors, version, the normals every mesh gets ("network", or "mesh" for a
     graph without a normals output) and the ``ngif.*`` properties of the ONNX file (names, no paths)."""
-    state: ServerState = request.app.state.ngif
     if name != MODEL_NAME:
         raise ApiError(404, "not_found", f"unknown model name (this server serves {MODEL_NAME!r})")
     if state.runtime is None:
@@ -90,7 +88,6 @@ async def model_metadata(name: str, request: Request) -> dict[str, Any]:
 
 
 @router.get("/metrics", response_class=Response)
-async def metrics(request: Request) -> Response:
+async def metrics(state: AppState) -> Response:
     """Prometheus text exposition."""
-    state: ServerState = request.app.state.ngif
     return Response(state.metrics.render(), media_type=CONTENT_TYPE)

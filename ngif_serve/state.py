@@ -5,6 +5,9 @@ from __future__ import annotations
 import logging
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Annotated
+
+from fastapi import Depends, Request
 
 from ngif_serve.admission import Admission
 from ngif_serve.metrics import Metrics
@@ -70,3 +73,12 @@ class ServerState:
         """Log ``reason`` in full; clients see it with the model's file name instead of its path."""
         log.error("model not loaded: %s (serving live, not ready)", reason)
         self.not_ready_reason = f"model not loaded: {reason.replace(str(path), path.name)}"
+
+
+def server_state(request: Request) -> ServerState:
+    """The app's state, as a FastAPI dependency of the routes (tests may swap it through
+    ``app.dependency_overrides[server_state]``)."""
+    return request.app.state.ngif
+
+
+AppState = Annotated[ServerState, Depends(server_state)]  # a route's parameter type for the state

@@ -22,6 +22,25 @@ def test_live_and_ready(server: ServerProcess) -> None:
     assert call(server.port, "GET", "/v2/health/ready").json() == {"ready": True}
 
 
+def test_routes_read_the_state_through_a_dependency_tests_can_override(fake_model: Path) -> None:
+    """In process, without starting the app (so its own model never loads): a stand-in state given
+    through ``app.dependency_overrides`` is the one the routes answer from."""
+    from fastapi.testclient import TestClient
+
+    from ngif_serve.app import create_app
+    from ngif_serve.state import ServerState, server_state
+
+    settings = Settings(model=fake_model)
+    app = create_app(settings)
+    client = TestClient(app)
+    assert client.get("/v2/health/ready").json() == {"ready": False, "reason": "model loading"}
+    stand_in = ServerState(settings)
+    stand_in.draining = True
+    app.dependency_overrides[server_state] = lambda: stand_in
+    assert client.get("/v2/health/ready").json() == {"ready": False, "reason": "draining"}
+    assert client.get("/v2/models/ngif").status_code == 503
+
+
 def _contract_breaking(path: Path) -> Path:
     model = build_fake_model()
     model.graph.output.pop()  # drop "joints"
