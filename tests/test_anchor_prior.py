@@ -41,6 +41,7 @@ def _posed(body, index: np.ndarray, motion: str, frame: int):
     return rest, weights, transforms, repose(rest, weights, transforms)
 
 
+@pytest.mark.slow
 def test_farthest_points_spread_over_the_body(body) -> None:
     index = farthest_points(body.vertices, 512)
     assert len(np.unique(index)) == 512

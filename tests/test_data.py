@@ -146,7 +146,14 @@ def _break(root: Path, how: str) -> str:
     return subject.params_path.name
 
 
-@pytest.mark.parametrize("how", ["empty mesh", "broken mesh", "missing scan", "nan pose", "frame count"])
+@pytest.mark.parametrize(
+    "how",
+    [
+        *(pytest.param(how, marks=pytest.mark.slow) for how in ("empty mesh", "broken mesh", "missing scan")),
+        "nan pose",
+        pytest.param("frame count", marks=pytest.mark.slow),
+    ],
+)
 def test_bad_input_stops_with_one_line_and_keeps_earlier_outputs(
     tiny_subject: Path, tmp_path: Path, how: str
 ) -> None:
@@ -166,6 +173,7 @@ def test_bad_input_stops_with_one_line_and_keeps_earlier_outputs(
     assert kept.read_bytes() == kept_bytes
 
 
+@pytest.mark.slow
 def test_poses_file_gives_ground_truth_scans(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     poses = np.zeros((2, 156))  # AMASS SMPL-H layout: the hands are dropped
@@ -217,6 +225,7 @@ def test_clothseq_converter(tmp_path: Path) -> None:
         convert_clothseq(style, tmp_path / "subject2")
 
 
+@pytest.mark.slow
 def test_render_cli_writes_a_png(tiny_subject: Path, tmp_path: Path) -> None:
     out = tmp_path / "frames.png"
     frames = SubjectDir(tiny_subject).frames()[:2]

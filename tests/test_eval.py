@@ -16,6 +16,8 @@ from ngif_train.training.ablations import ABLATIONS, ablation_config, variant
 from ngif_train.training.config import RunConfig
 from ngif_train.training.trainer import open_run
 
+pytestmark = pytest.mark.slow  # trains and evaluates models
+
 
 @pytest.fixture(scope="module")
 def trained(tiny_subject: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:

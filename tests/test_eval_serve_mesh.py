@@ -26,6 +26,8 @@ from ngif_train.model.checkpoint import CheckpointInfo, load_checkpoint, save_ch
 from ngif_train.model.config import to_dict
 from ngif_train.model.neural_gif import NeuralGIF
 
+pytestmark = pytest.mark.slow  # exports a model and meshes it twice
+
 POSE = np.zeros(72)
 POSE[[5, 8, 50]] = 0.4, -0.4, 0.6  # hips apart, left shoulder raised
 BETAS = np.array([0.5, -0.3, 0, 0, 0, 0, 0, 0, 0, 0], dtype=np.float64)

@@ -35,6 +35,8 @@ from ngif_train.evaluation.reconstruct import reconstruct
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.training.trainer import open_run
 
+pytestmark = pytest.mark.slow  # a model trained for real, then exported and served
+
 
 @pytest.fixture(scope="module")
 def trained(tiny_subject: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:

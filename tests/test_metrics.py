@@ -42,6 +42,7 @@ def test_concentric_spheres(gap_mm: float, fscore: float) -> None:
     assert m.fscore == fscore
 
 
+@pytest.mark.slow
 def test_offset_spheres() -> None:
     d = 0.25
     m = evaluate_meshes(_sphere(offset=d), _sphere(), n_surface=100_000, n_volume=400_000)
@@ -71,6 +72,7 @@ def test_inside_survives_a_hole() -> None:
     ]
 
 
+@pytest.mark.slow
 def test_empty_prediction_and_determinism() -> None:
     empty = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
     m = evaluate_meshes(empty, _sphere(), **FAST)

@@ -83,6 +83,7 @@ def _frames(body, motions, per_motion):
         yield from ((name, poses[k], trans[k]) for k in range(per_motion))
 
 
+@pytest.mark.slow
 def test_scans_are_watertight_for_every_family(body) -> None:
     parts = body_parts(body.faces)
     one_per_family = {MOTIONS[m].family: m for m in TRAIN_MOTIONS + OOD_MOTIONS}

@@ -21,6 +21,8 @@ from ngif_train.training import trainer as trainer_module
 from ngif_train.training.cli import main
 from ngif_train.training.trainer import open_run
 
+pytestmark = pytest.mark.slow  # each test trains a model
+
 
 def _train(subject: Path, out: Path, config=None) -> Path:
     return open_run(config or smoke_config(), subject, out, resume=False).run(progress=False)

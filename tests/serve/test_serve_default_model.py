@@ -18,6 +18,8 @@ from ngif_serve.model_file import read_model
 from ngif_serve.runtime import Body, ModelRuntime
 from ngif_serve.settings import Settings, default_model_path
 
+pytestmark = pytest.mark.slow  # the bundled model's real network on dense grids
+
 
 @pytest.fixture(scope="module")
 def runtime() -> ModelRuntime:
@@ -46,7 +48,6 @@ def test_sparse_equals_dense_on_the_real_model(runtime: ModelRuntime, pose: str)
     assert len(sparse.faces) == len(dense.faces)
 
 
-@pytest.mark.slow
 def test_sparse_equals_dense_at_256_on_the_real_model(runtime: ModelRuntime) -> None:
     """At full resolution the served extraction (finest-level bound 1 where the field is not steep)
     still finds every spurious speck of the learned field: the meshes are identical."""
@@ -61,7 +62,6 @@ def test_sparse_equals_dense_at_256_on_the_real_model(runtime: ModelRuntime) -> 
     np.testing.assert_allclose(sparse.vertices, dense.vertices, atol=1e-6)
 
 
-@pytest.mark.slow
 def test_default_model_serves_a_clothed_body(tmp_path: Path) -> None:
     srv = ServerProcess(tmp_path)  # no --model: the bundled one
     try:

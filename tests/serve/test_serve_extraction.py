@@ -48,7 +48,13 @@ def components(mesh: Mesh) -> int:
 
 
 @pytest.mark.parametrize(
-    ("pose", "resolution"), [("t_pose", 128), ("a_pose", 96), ("walk", 96), ("turned_sitting", 128)]
+    ("pose", "resolution"),
+    [
+        pytest.param("t_pose", 128, marks=pytest.mark.slow),
+        ("a_pose", 96),
+        ("walk", 96),
+        pytest.param("turned_sitting", 128, marks=pytest.mark.slow),
+    ],
 )
 def test_sparse_equals_dense(runtime: ModelRuntime, pose: str, resolution: int) -> None:
     body = Body.of(POSES[pose], [0.0] * 10, [0.1, -0.05, 0.2])

@@ -60,6 +60,7 @@ def test_viewer_loads_a_mesh_with_a_clean_console(
     assert any(r.get("path") == "/animate" and r.get("status") == 200 for r in server.log_records())
 
 
+@pytest.mark.slow
 def test_screenshot_shows_the_body(page_url: str, tmp_path: Path) -> None:
     shot = tmp_path / "viewer.png"
     run = chromium(tmp_path, page_url, f"--screenshot={shot}")
