@@ -26,6 +26,8 @@ BOUNDS_MARGIN_KEY = "ngif.bounds_margin"
 DEFAULT_BETAS_KEY = "ngif.default_betas"  # optional: older files lack it
 OUTPUTS_KEY = "ngif.outputs"
 PROVENANCE_KEY = "ngif.provenance"
+DIGEST_KEY = "ngif.graph_sha256"  # optional, with REFERENCE_KEY: see ``integrity``
+REFERENCE_KEY = "ngif.reference"
 JSON_KEYS = (CONFIG_KEY, CONVENTIONS_KEY, JOINT_NAMES_KEY)
 REQUIRED_KEYS = (VERSION_KEY, FORMAT_KEY, CHECKPOINT_KEY, BOUNDS_MARGIN_KEY, *JSON_KEYS)
 

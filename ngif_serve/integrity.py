@@ -12,10 +12,8 @@ from typing import Any
 import numpy as np
 import onnx
 
-from ngif_serve.contract import INPUTS
+from ngif_serve.contract import DIGEST_KEY, INPUTS, REFERENCE_KEY
 
-DIGEST_KEY = "ngif.graph_sha256"
-REFERENCE_KEY = "ngif.reference"
 CHECKED = {"sdf": 1e-4, "normals": 1e-3}  # output → tolerance (metres; unit-vector components)
 LATTICE = (0.25, 0.5, 0.75)  # reference points per axis, as fractions of the posed joints' box
 # A mild pose: every component nonzero (so a corrupted weight on any pose input shows), each at most
