@@ -12,23 +12,20 @@ from typing import Any
 
 import onnx
 
+from ngif_serve.contract import (
+    BOUNDS_MARGIN_KEY,
+    DEFAULT_BETAS_KEY,
+    FORMAT,
+    FORMAT_KEY,
+    INPUTS,
+    JOINT_NAMES_KEY,
+    JSON_KEYS,
+    OPTIONAL_OUTPUTS,
+    OUTPUTS,
+    REQUIRED_KEYS,
+    VERSION_KEY,
+)
 from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, Run, digest_problem, reference_problem
-
-INPUTS = {"points": ["N", 3], "pose": [72], "betas": [10], "transl": [3]}
-OUTPUTS = {"sdf": ["N"], "normals": ["N", 3], "joints": [24, 3]}
-JSON_KEYS = ("ngif.config", "ngif.conventions", "ngif.joint_names")
-CONVENTIONS = {  # written by the exporter as ngif.conventions
-    "units": "metres",
-    "up": "+y",
-    "facing": "+z in the zero pose",
-    "pose": "72 SMPL axis-angle values (radians), 24 joints in SMPL order, root first",
-    "betas": "10 shape coefficients",
-    "transl": "3, added to the root joint (metres)",
-    "sdf": "signed distance in metres, negative inside",
-    "normals": "posed world space, unit length",
-}
-DEFAULT_BETAS_KEY = "ngif.default_betas"  # optional: older files lack it
-REQUIRED_KEYS = ("ngif.version", "ngif.format", "ngif.checkpoint_sha256", "ngif.bounds_margin", *JSON_KEYS)
 
 
 class ModelError(Exception):
@@ -46,6 +43,12 @@ class ModelInfo:
     joint_names: list[str]
     default_betas: list[float]  # the subject's (``ngif.default_betas``; zeros when absent)
     metadata: dict[str, Any]  # the ngif.* properties, JSON ones parsed
+    outputs: tuple[str, ...]  # the contract's outputs the graph has, in contract order
+
+    @property
+    def network_normals(self) -> bool:
+        """Whether the graph has a normals output (an ``ngif-export --sdf-only`` graph has not)."""
+        return "normals" in self.outputs
 
 
 def _dims(value: onnx.ValueInfoProto) -> list[int | str]:
@@ -53,9 +56,15 @@ def _dims(value: onnx.ValueInfoProto) -> list[int | str]:
     return [d.dim_value if d.HasField("dim_value") else (d.dim_param or "?") for d in shape.dim]
 
 
-def _check_io(values: list[onnx.ValueInfoProto], expected: dict[str, list], kind: str) -> None:
+def _check_io(
+    values: list[onnx.ValueInfoProto], expected: dict[str, list], kind: str, optional: tuple[str, ...] = ()
+) -> tuple[str, ...]:
+    """The names of ``expected`` in ``values``, each checked (type, shape); raises where one that is
+    not ``optional`` is absent."""
     found = {v.name: v for v in values}
-    for name, dims in expected.items():
+    present = tuple(name for name in expected if name in found or name not in optional)
+    for name in present:
+        dims = expected[name]
         if name not in found:
             raise ModelError(f"{kind} '{name}' missing (has {sorted(found)})")
         value = found[name]
@@ -67,6 +76,7 @@ def _check_io(values: list[onnx.ValueInfoProto], expected: dict[str, list], kind
         )
         if not fixed_ok:
             raise ModelError(f"{kind} '{name}' has shape {got}, expected {dims}")
+    return present
 
 
 def _is_number(value: object) -> bool:
@@ -78,7 +88,7 @@ def _default_betas(meta: dict[str, Any]) -> list[float]:
     betas = meta.get(DEFAULT_BETAS_KEY, [0.0] * 10)
     numbers = isinstance(betas, list) and len(betas) == 10 and all(_is_number(b) for b in betas)
     if not numbers:
-        raise ModelError("ngif.default_betas must be a JSON list of 10 finite numbers")
+        raise ModelError(f"{DEFAULT_BETAS_KEY} must be a JSON list of 10 finite numbers")
     return [float(b) for b in betas]
 
 
@@ -87,21 +97,21 @@ def _metadata(model: onnx.ModelProto) -> tuple[dict[str, Any], float]:
     absent = [k for k in REQUIRED_KEYS if k not in props]
     if absent:
         raise ModelError(f"metadata_props missing {absent}")
-    if props["ngif.format"] != "1":
-        raise ModelError(f"unsupported ngif.format {props['ngif.format']!r} (this server reads '1')")
+    if props[FORMAT_KEY] != FORMAT:
+        raise ModelError(f"unsupported {FORMAT_KEY} {props[FORMAT_KEY]!r} (this server reads {FORMAT!r})")
     meta: dict[str, Any] = {k: v for k, v in props.items() if k.startswith("ngif.")}
     try:
         for key in (*JSON_KEYS, DEFAULT_BETAS_KEY, REFERENCE_KEY):
             if key in props:
                 meta[key] = json.loads(props[key])
-        margin = float(props["ngif.bounds_margin"])
+        margin = float(props[BOUNDS_MARGIN_KEY])
     except ValueError as exc:
         raise ModelError(f"bad metadata value: {exc}") from exc
     if not (math.isfinite(margin) and margin > 0):
-        raise ModelError(f"ngif.bounds_margin must be a positive number, got {props['ngif.bounds_margin']!r}")
-    names = meta["ngif.joint_names"]
+        raise ModelError(f"{BOUNDS_MARGIN_KEY} must be a positive number, got {props[BOUNDS_MARGIN_KEY]!r}")
+    names = meta[JOINT_NAMES_KEY]
     if not (isinstance(names, list) and len(names) == 24 and all(isinstance(n, str) for n in names)):
-        raise ModelError("ngif.joint_names must be a JSON list of 24 strings")
+        raise ModelError(f"{JOINT_NAMES_KEY} must be a JSON list of 24 strings")
     return meta, margin
 
 
@@ -125,7 +135,7 @@ def _read(path: Path) -> tuple[onnx.ModelProto, ModelInfo]:
         first_line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ModelError(f"not a valid ONNX model ({first_line})") from exc
     _check_io(list(model.graph.input), INPUTS, "input")
-    _check_io(list(model.graph.output), OUTPUTS, "output")
+    outputs = _check_io(list(model.graph.output), OUTPUTS, "output", OPTIONAL_OUTPUTS)
     meta, margin = _metadata(model)
     problem = digest_problem(model, meta[DIGEST_KEY]) if DIGEST_KEY in meta else None
     if problem:
@@ -133,11 +143,12 @@ def _read(path: Path) -> tuple[onnx.ModelProto, ModelInfo]:
     info = ModelInfo(
         path=str(path),
         file_sha256=hashlib.sha256(data).hexdigest(),
-        version=str(meta["ngif.version"]),
+        version=str(meta[VERSION_KEY]),
         bounds_margin=margin,
-        joint_names=list(meta["ngif.joint_names"]),
+        joint_names=list(meta[JOINT_NAMES_KEY]),
         default_betas=_default_betas(meta),
         metadata=meta,
+        outputs=outputs,
     )
     return model, info
 

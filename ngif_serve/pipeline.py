@@ -16,7 +16,7 @@ import numpy as np
 from ngif_serve.extraction import SdfFn, sample_sdf
 from ngif_serve.glb import encode_glb
 from ngif_serve.grid import GridPlan, plan_grid
-from ngif_serve.meshing import Mesh, MeshTooLargeError, extract_mesh, face_normals, unit_normals
+from ngif_serve.meshing import Mesh, MeshTooLargeError, extract_mesh, mesh_vertex_normals, unit_normals
 from ngif_serve.runtime import Body, ModelRuntime
 from ngif_serve.timing import Deadline, StageTimer
 
@@ -48,8 +48,8 @@ def extract(
     max_faces: int | None = None,
 ) -> Surface:
     """Narrow-band sampling of ``sdf`` on ``plan``, marching cubes, then unit normals: ``normals`` at
-    the vertices (``None``: the faces'), unusable rows replaced by the faces'. ``timer`` gets stages
-    grid, mc and normals; ``check`` runs between them. Raises ``EmptySurfaceError``, and
+    the vertices (``None``: the mesh's own vertex normals), unusable rows replaced by the mesh's.
+    ``timer`` gets stages grid, mc and normals; ``check`` runs between them. Raises ``EmptySurfaceError``, and
     ``MeshTooLargeError`` past ``max_faces`` (before any normal is computed)."""
     timer = StageTimer() if timer is None else timer
     with timer.stage("grid"):
@@ -61,7 +61,7 @@ def extract(
         raise MeshTooLargeError(f"{len(mesh.faces)} faces, over this server's cap of {max_faces}")
     check()
     with timer.stage("normals"):
-        fallback = face_normals(mesh)
+        fallback = mesh_vertex_normals(mesh)
         raw = fallback if normals is None else normals(mesh.vertices)
         unit = unit_normals(raw, fallback)
     return Surface(mesh, unit, field.queries)
@@ -69,10 +69,11 @@ def extract(
 
 @dataclass(frozen=True)
 class Animation:
-    """The encoded mesh and what it cost."""
+    """The encoded mesh, the normals it carries, and what it cost."""
 
     glb: bytes
     mesh: Mesh
+    normals: NormalsMode
     grid_queries: int
     normal_queries: int
     dense_queries: int
@@ -89,8 +90,11 @@ def animate(
     fine_lipschitz: float,
     max_faces: int | None = None,
 ) -> Animation:
-    """Run the whole pipeline; raises ``EmptySurfaceError``, ``MeshTooLargeError`` (past
-    ``max_faces``), ``DeadlineExceededError`` or ``ClientGoneError``."""
+    """Run the whole pipeline, with mesh normals where the model has no normals output; raises
+    ``EmptySurfaceError``, ``MeshTooLargeError`` (past ``max_faces``), ``DeadlineExceededError`` or
+    ``ClientGoneError``."""
+    if not runtime.info.network_normals:
+        normals = "mesh"
     with timer.stage("joints"):
         joints = runtime.joints(body)
     plan = plan_grid(joints, runtime.info.bounds_margin, resolution)
@@ -121,6 +125,7 @@ def animate(
     return Animation(
         glb=glb,
         mesh=surface.mesh,
+        normals=normals,
         grid_queries=surface.grid_queries,
         normal_queries=len(surface.mesh.vertices) if normals == "network" else 0,
         dense_queries=plan.node_count,

@@ -13,15 +13,29 @@ import numpy as np
 import onnx
 import pytest
 import torch
-from serve.serve_helpers import ServerProcess, flip_weight_bytes, readiness, without_metadata
+from scipy.spatial import cKDTree
+from serve.serve_helpers import (
+    Reply,
+    ServerProcess,
+    animate,
+    call,
+    decode_glb,
+    flip_weight_bytes,
+    readiness,
+    validate_glb,
+    without_metadata,
+)
+from smoke_run import smoke_config
 
-from ngif_export.metadata import file_sha256, read_metadata
+from ngif_export.metadata import file_sha256
 from ngif_export.parity import ParityError, check_parity, parity_poses, session
 from ngif_export.triton import graph_signature, parse_config
 from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, graph_digest
+from ngif_train.evaluation.reconstruct import reconstruct
 from ngif_train.model.checkpoint import load_checkpoint
-from ngif_train.training.config import smoke_config
 from ngif_train.training.trainer import open_run
+
+pytestmark = pytest.mark.slow  # a model trained for real, then exported and served
 
 
 @pytest.fixture(scope="module")
@@ -29,6 +43,11 @@ def trained(tiny_subject: Path, tmp_path_factory: pytest.TempPathFactory) -> Pat
     """A tiny model trained for real on the tiny subject: its checkpoint path."""
     run = tmp_path_factory.mktemp("export_run")
     return open_run(smoke_config(), tiny_subject, run, resume=False).run(progress=False)
+
+
+def read_metadata(path: Path) -> dict[str, str]:
+    """The metadata_props of an .onnx file."""
+    return {p.key: p.value for p in onnx.load(str(path), load_external_data=False).metadata_props}
 
 
 def _export(ckpt: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
@@ -145,11 +164,17 @@ def test_triton_repository_matches_the_graph(exported) -> None:
     assert list(config.input[0].dims) == [-1, 3]
 
 
-def test_sdf_only_graph_matches_the_full_one(exported, trained: Path, tmp_path: Path) -> None:
-    out = tmp_path / "sdf.onnx"
+@pytest.fixture(scope="module")
+def sdf_only(trained: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny model exported with ``--sdf-only``."""
+    out = tmp_path_factory.mktemp("sdf_only") / "sdf.onnx"
     r = _export(trained, out, "--sdf-only", "--parity-points", "2000")
     assert r.returncode == 0, r.stderr
-    sdf_sess, full = session(out), session(exported[0])
+    return out
+
+
+def test_sdf_only_graph_matches_the_full_one(exported, sdf_only: Path) -> None:
+    sdf_sess, full = session(sdf_only), session(exported[0])
     assert [o.name for o in sdf_sess.get_outputs()] == ["sdf", "joints"]
     feeds = {
         "points": np.random.default_rng(0).uniform(-1, 1, (500, 3)).astype(np.float32),
@@ -158,6 +183,56 @@ def test_sdf_only_graph_matches_the_full_one(exported, trained: Path, tmp_path: 
         "transl": np.zeros(3, np.float32),
     }
     assert np.allclose(sdf_sess.run(["sdf"], feeds)[0], full.run(["sdf"], feeds)[0], atol=1e-6)
+
+
+def _serve_once(model: Path, tmp_path: Path, pose: list[float], **fields: object) -> tuple[dict, Reply]:
+    """Start the real server on ``model``, get its model info and one ``/animate`` reply, stop it."""
+    server = ServerProcess(tmp_path, "--model", str(model), "--threads", "1")
+    try:
+        info = call(server.port, "GET", "/v2/models/ngif").json()
+        return info, animate(server.port, pose, **fields)
+    finally:
+        server.stop()
+
+
+def test_export_then_serve_round_trip(exported, trained: Path, tmp_path: Path) -> None:
+    """ngif-export's file in the real server: the GLB decodes to the mesh that the torch checkpoint
+    gives through the same mesher (ngif-eval's reconstruct), with f_norm's normals."""
+    pose = parity_poses()["moderate"]
+    info, reply = _serve_once(exported[0], tmp_path, pose.tolist(), resolution=64, normals="network")
+    assert reply.status == 200, reply.body[:300]
+    assert info["parameters"]["normals"] == "network" and reply.headers["x-ngif-normals"] == "network"
+    served = decode_glb(reply.body)
+    checkpoint = load_checkpoint(trained)
+    ours = reconstruct(
+        checkpoint.model, checkpoint.info, pose, np.asarray(checkpoint.info.betas), np.zeros(3), 64
+    )
+    faces = len(served.faces)  # by count and place: see tests/test_eval_serve_mesh.py
+    assert faces > 100 and abs(len(ours.mesh.faces) - faces) <= 1e-3 * faces
+    to_ours, index = cKDTree(ours.mesh.vertices).query(served.vertices)
+    assert to_ours.max() < 1e-4 and cKDTree(served.vertices).query(ours.mesh.vertices)[0].max() < 1e-4
+    cosine = (served.vertex_normals * ours.mesh.vertex_normals[index]).sum(axis=1)
+    assert np.median(cosine) > 1 - 1e-5
+
+
+def test_the_server_serves_an_sdf_only_graph_with_mesh_normals(sdf_only: Path, tmp_path: Path) -> None:
+    """The real server on the ``--sdf-only`` export: ready; its model info lists no normals output and
+    says mesh normals; a request for network normals gets a valid GLB whose normals are the mesh's."""
+    info, reply = _serve_once(sdf_only, tmp_path, [0.0] * 72, resolution=64, normals="network")
+    assert [t["name"] for t in info["outputs"]] == ["sdf", "joints"]
+    assert info["parameters"]["normals"] == "mesh"
+    assert reply.status == 200, reply.body[:300]
+    assert reply.headers["x-ngif-normals"] == "mesh" and reply.headers["x-ngif-queries-normals"] == "0"
+    (tmp_path / "sdf_only.glb").write_bytes(reply.body)
+    report = validate_glb(tmp_path / "sdf_only.glb")
+    assert report["errors"] == 0, report["messages"]
+    mesh = decode_glb(reply.body)
+    assert len(mesh.faces) > 100
+    area_weighted = np.zeros((len(mesh.vertices), 3))
+    for corner in mesh.faces.T:
+        np.add.at(area_weighted, corner, mesh.face_normals * mesh.area_faces[:, None])
+    area_weighted /= np.linalg.norm(area_weighted, axis=1, keepdims=True)
+    assert np.percentile((mesh.vertex_normals * area_weighted).sum(axis=1), 1) > 0.9999
 
 
 @pytest.mark.parametrize("kind", ["missing", "truncated", "foreign", "wrong suffix"])

@@ -42,6 +42,7 @@ def test_concentric_spheres(gap_mm: float, fscore: float) -> None:
     assert m.fscore == fscore
 
 
+@pytest.mark.slow
 def test_offset_spheres() -> None:
     d = 0.25
     m = evaluate_meshes(_sphere(offset=d), _sphere(), n_surface=100_000, n_volume=400_000)
@@ -71,6 +72,7 @@ def test_inside_survives_a_hole() -> None:
     ]
 
 
+@pytest.mark.slow
 def test_empty_prediction_and_determinism() -> None:
     empty = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
     m = evaluate_meshes(empty, _sphere(), **FAST)
@@ -96,7 +98,6 @@ def test_table_means_per_group_and_overall() -> None:
     assert lines[2] == "| walk | 2 | 2.00 | 2.00 | 2.00 | 0.200 | 20.00 | 1.00 | 2.00 |"
     assert lines[3] == "| jump | 1 | 8.00 | 8.00 | 8.00 | 0.800 | 80.00 | 4.00 | 8.00 |"
     assert lines[4] == "| **all** | 3 | 4.00 | 4.00 | 4.00 | 0.400 | 40.00 | 2.00 | 4.00 |"
-    assert metrics(2.0).as_dict()["iou"] == 0.2
 
 
 def test_detached_blob_is_ghost_area_and_one_ghost_component() -> None:

@@ -7,7 +7,7 @@ distances, the 3×3 inverse) is left out: it adds a few percent.
 
 from dataclasses import dataclass
 
-from ngif_train.body.skeleton import NUM_BETAS, NUM_JOINTS
+from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS
 from ngif_train.model.config import ModelConfig, NetConfig
 from ngif_train.model.mlp import mlp_flops
 from ngif_train.model.neural_gif import POSE_COND_DIM
@@ -41,10 +41,6 @@ class FlopCount:
     def sdf_path(self) -> int:
         """What a grid SDF query costs per point."""
         return self.skinning + self.geometry + self.displacement + self.sdf
-
-    @property
-    def with_normals(self) -> int:
-        return self.sdf_path + self.normals
 
 
 def _net(net: NetConfig | None, cond_dim: int, out_dim: int) -> int:
