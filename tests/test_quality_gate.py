@@ -1,21 +1,30 @@
 """Quality gate on the bundled models: each bundled ONNX graph is the export of the committed
-checkpoint, and agrees with it in torch on a held-out pose. (That each meshes the viewer's T-pose
-as one main component, ≥ 99 % of the area: tests/test_bundled_models.py.)"""
+checkpoint, agrees with it in torch on a held-out pose, and still meshes held-out frames as well
+as docs/evaluation.md says (within a stated margin). (That each meshes the viewer's presets whole:
+tests/test_bundled_models.py.)"""
 
+import math
 from pathlib import Path
 
 import numpy as np
 import onnxruntime as ort
 import pytest
 import torch
+import trimesh
 
 from ngif_export.metadata import file_sha256
 from ngif_serve.contract import CHECKPOINT_KEY
 from ngif_serve.model_file import read_model
-from ngif_serve.settings import default_model_path
+from ngif_serve.pipeline import animate
+from ngif_serve.runtime import Body, ModelRuntime
+from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ, default_model_path
+from ngif_serve.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
+from ngif_train.evaluation.metrics import evaluate_meshes
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.synth.motions import TEST_MOTIONS, motion_frames
+from ngif_train.synth.scan import body_parts
+from ngif_train.synth.subject import scan_frame
 
 REPO = Path(__file__).resolve().parents[1]
 BUNDLED = {  # garment → (checkpoint, its bundled export)
@@ -61,3 +70,45 @@ def test_bundled_graph_is_the_checkpoints_export(garment: str) -> None:
     assert (np.abs(truth) < 0.05).mean() > 0.5  # most points near the surface, where it matters
     error = np.abs(served - truth).max()
     assert error <= SDF_TOLERANCE, f"{garment}: max |Δsdf| {error:.2e} m over {len(points)} points"
+
+
+# (garment, held-out frame) → (P2S mm, IoU) of the bundled model, measured by the test below at
+# 256³ (the held-out figures of docs/evaluation.md use more samples: within a few %).
+HELD_OUT = {
+    ("dress", "test_walk", 0): (2.00, 0.960),
+    ("dress", "test_arm_raise", 0): (2.71, 0.950),
+    ("dress", "test_lunge", 0): (8.04, 0.858),
+    ("tight", "test_walk", 0): (1.16, 0.976),
+    ("tight", "test_arm_raise", 0): (2.45, 0.940),
+    ("tight", "test_lunge", 0): (1.73, 0.964),
+}
+P2S_MARGIN = 1.25  # a retrained or re-exported model may be this much worse before the gate fails
+IOU_MARGIN = 0.015
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("garment", "motion", "frame"), sorted(HELD_OUT))
+def test_bundled_model_holds_its_held_out_figures(garment: str, motion: str, frame: int) -> None:
+    _, onnx_path = BUNDLED[garment]
+    model, info = read_model(onnx_path)
+    runtime = ModelRuntime(model, info, threads=2, chunk_points=16384)
+    body = load_mannequin(np.asarray(info.default_betas, dtype=np.float64))
+    poses, trans = motion_frames(motion, body.skeleton)
+    mesh = animate(
+        runtime,
+        Body.of(poses[frame].tolist(), list(info.default_betas), trans[frame].tolist()),
+        256,
+        "mesh",
+        Deadline(math.inf),
+        StageTimer(),
+        BAND_LIPSCHITZ,
+        FINE_BAND_LIPSCHITZ,
+    ).mesh
+    truth = scan_frame(body, body_parts(body.faces), poses[frame], trans[frame], garment, seed=0)
+    metrics = evaluate_meshes(
+        trimesh.Trimesh(mesh.vertices, mesh.faces, process=False), truth, n_surface=50_000, n_volume=100_000
+    )
+    p2s, iou = HELD_OUT[garment, motion, frame]
+    print(f"{garment} {motion}_{frame:03d}: P2S {metrics.p2s_mm:.2f} mm, IoU {metrics.iou:.3f}")
+    assert metrics.p2s_mm <= P2S_MARGIN * p2s, f"P2S {metrics.p2s_mm:.2f} mm, recorded {p2s}"
+    assert metrics.iou >= iou - IOU_MARGIN, f"IoU {metrics.iou:.3f}, recorded {iou}"
