@@ -215,6 +215,28 @@ def test_export_then_serve_round_trip(exported, trained: Path, tmp_path: Path) -
     assert np.median(cosine) > 1 - 1e-5
 
 
+def test_the_committed_checkpoint_exports_and_serves_the_bundled_mesh(tmp_path: Path) -> None:
+    """A fresh ngif-export of the committed tight checkpoint, in the real server, gives the same GLB
+    mesh as the bundled graph does (and the same graph bytes)."""
+    repo = Path(__file__).resolve().parents[1]
+    fresh = tmp_path / "tight.onnx"
+    r = _export(repo / "models" / "tight" / "model.pt", fresh, "--parity-points", "2000")
+    assert r.returncode == 0, r.stderr
+    bundled = repo / "ngif_serve" / "models" / "tight.onnx"
+    assert fresh.read_bytes() == bundled.read_bytes(), (
+        "the bundled tight.onnx is not this checkpoint's export"
+    )
+    pose = parity_poses()["moderate"].tolist()
+    meshes = []
+    for model in (fresh, bundled):
+        _, reply = _serve_once(model, tmp_path, pose, resolution=96)
+        assert reply.status == 200, reply.body[:300]
+        meshes.append(decode_glb(reply.body))
+    assert len(meshes[0].faces) > 1000
+    assert np.array_equal(meshes[0].faces, meshes[1].faces)
+    assert np.array_equal(meshes[0].vertices, meshes[1].vertices)
+
+
 def test_the_server_serves_an_sdf_only_graph_with_mesh_normals(sdf_only: Path, tmp_path: Path) -> None:
     """The real server on the ``--sdf-only`` export: ready; its model info lists no normals output and
     says mesh normals; a request for network normals gets a valid GLB whose normals are the mesh's."""
