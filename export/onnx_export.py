@@ -10,7 +10,7 @@ import torch
 
 from ngif_export.graph import INPUTS, ServingGraph
 from ngif_export.metadata import graph_metadata, set_metadata, verification_metadata
-from ngif_train.atomic import atomic_path, remove_stale_temporaries_of
+from ngif_serve.atomic import atomic_path, remove_stale_temporaries_of
 from ngif_train.model.checkpoint import Checkpoint
 
 DEFAULT_OPSET = 17

@@ -12,7 +12,7 @@ REPO = Path(__file__).resolve().parents[1]
 ROOTS = {"ngif_train": REPO / "ngif_train", "ngif_export": REPO / "export", "ngif_serve": REPO / "ngif_serve"}
 
 # ngif_train's packages, lowest first; a package imports only from lower ranks (never from its own
-# rank), and the top-level modules (errors, atomic, parallel, cli_errors) import no package.
+# rank), and the top-level modules (errors, parallel, cli_errors) import no package.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("body", "viz"),
     ("synth",),

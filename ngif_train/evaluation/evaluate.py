@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from ngif_serve.atomic import atomic_write_bytes
 from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
-from ngif_train.atomic import atomic_write_bytes
 from ngif_train.data.layout import SubjectDir
 from ngif_train.evaluation.metrics import MeshMetrics, evaluate_meshes
 from ngif_train.evaluation.reconstruct import Reconstruction, reconstruct
