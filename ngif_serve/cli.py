@@ -12,14 +12,14 @@ from ngif_serve import __version__
 from ngif_serve.settings import Settings
 
 
-class _Parser(argparse.ArgumentParser):
-    """Usage errors as one line on stderr, ``ngif-serve: error: …``, and exit code 2."""
+class OneLineErrorParser(argparse.ArgumentParser):
+    """Usage errors as one line on stderr, ``PROG: error: …``, and exit code 2."""
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def _bounded(kind: type, minimum: float | None, maximum: float | None) -> Any:
+def bounded_type(kind: type, minimum: float | None, maximum: float | None) -> Any:
     def parse(text: str) -> Any:
         value = kind(text)
         if isinstance(value, float) and not math.isfinite(value):
@@ -35,7 +35,7 @@ def _bounded(kind: type, minimum: float | None, maximum: float | None) -> Any:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = OneLineErrorParser(
         prog="ngif-serve",
         description="Serve an ngif ONNX model: POST /animate (JSON pose → GLB), a viewer at /, "
         "health at /v2/health/{live,ready}, metadata at /v2/models/ngif, Prometheus at /metrics.",
@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
         kind = meta.pop("type", type(f.default))
         bounds = meta.pop("minimum"), meta.pop("maximum")
         parser.add_argument(
-            "--" + f.name.replace("_", "-"), type=_bounded(kind, *bounds), default=f.default, **meta
+            "--" + f.name.replace("_", "-"), type=bounded_type(kind, *bounds), default=f.default, **meta
         )
     parser.add_argument("--version", action="version", version=f"ngif-serve {__version__}")
     return parser

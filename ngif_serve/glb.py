@@ -9,8 +9,9 @@ from typing import Any
 import numpy as np
 
 MEDIA_TYPE = "model/gltf-binary"
-_FLOAT, _UINT32 = 5126, 5125
-_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+FLOAT, UINT32 = 5126, 5125  # accessor component types
+ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963  # buffer view targets
+MATERIAL = {"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.78, 0.75, 1.0], "metallicFactor": 0.0}}
 
 
 def _pad(data: bytes, fill: bytes) -> bytes:
@@ -26,7 +27,7 @@ def encode_glb(
     index = np.ascontiguousarray(faces, dtype="<u4")
     blobs = [position.tobytes(), normal.tobytes(), index.tobytes()]
     offsets = np.cumsum([0] + [len(b) for b in blobs[:-1]]).tolist()
-    targets = [_ARRAY_BUFFER, _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER]
+    targets = [ARRAY_BUFFER, ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER]
     doc: dict[str, Any] = {
         "asset": {"version": "2.0", "generator": "ngif-serve", "extras": extras or {}},
         "scene": 0,
@@ -35,9 +36,7 @@ def encode_glb(
         "meshes": [
             {"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2, "material": 0}]}
         ],
-        "materials": [
-            {"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.78, 0.75, 1.0], "metallicFactor": 0.0}}
-        ],
+        "materials": [MATERIAL],
         "buffers": [{"byteLength": sum(len(b) for b in blobs)}],
         "bufferViews": [
             {"buffer": 0, "byteOffset": off, "byteLength": len(b), "target": t}
@@ -46,18 +45,23 @@ def encode_glb(
         "accessors": [
             {
                 "bufferView": 0,
-                "componentType": _FLOAT,
+                "componentType": FLOAT,
                 "count": len(position),
                 "type": "VEC3",
                 "min": position.min(axis=0).tolist(),
                 "max": position.max(axis=0).tolist(),
             },
-            {"bufferView": 1, "componentType": _FLOAT, "count": len(normal), "type": "VEC3"},
-            {"bufferView": 2, "componentType": _UINT32, "count": index.size, "type": "SCALAR"},
+            {"bufferView": 1, "componentType": FLOAT, "count": len(normal), "type": "VEC3"},
+            {"bufferView": 2, "componentType": UINT32, "count": index.size, "type": "SCALAR"},
         ],
     }
+    return pack_glb(doc, b"".join(blobs))
+
+
+def pack_glb(doc: dict[str, Any], binary: bytes) -> bytes:
+    """The GLB container: the glTF JSON ``doc`` and its one binary buffer, each chunk padded to 4 bytes."""
     json_chunk = _pad(json.dumps(doc, separators=(",", ":")).encode(), b" ")
-    bin_chunk = _pad(b"".join(blobs), b"\0")
+    bin_chunk = _pad(binary, b"\0")
     total = 12 + 8 + len(json_chunk) + 8 + len(bin_chunk)
     return b"".join(
         [

@@ -78,7 +78,7 @@ class Animation:
     dense_queries: int
 
 
-def animate(
+def posed_surface(
     runtime: ModelRuntime,
     body: Body,
     resolution: int,
@@ -88,9 +88,9 @@ def animate(
     lipschitz: float,
     fine_lipschitz: float,
     max_faces: int | None = None,
-) -> Animation:
-    """Run the whole pipeline; raises ``EmptySurfaceError``, ``MeshTooLargeError`` (past
-    ``max_faces``), ``DeadlineExceededError`` or ``ClientGoneError``."""
+) -> tuple[Surface, GridPlan]:
+    """The surface of ``body`` and the grid it was meshed on; raises ``EmptySurfaceError``,
+    ``MeshTooLargeError`` (past ``max_faces``), ``DeadlineExceededError`` or ``ClientGoneError``."""
     with timer.stage("joints"):
         joints = runtime.joints(body)
     plan = plan_grid(joints, runtime.info.bounds_margin, resolution)
@@ -114,6 +114,24 @@ def animate(
         timer,
         deadline.check,
         max_faces,
+    )
+    return surface, plan
+
+
+def animate(
+    runtime: ModelRuntime,
+    body: Body,
+    resolution: int,
+    normals: NormalsMode,
+    deadline: Deadline,
+    timer: StageTimer,
+    lipschitz: float,
+    fine_lipschitz: float,
+    max_faces: int | None = None,
+) -> Animation:
+    """Run the whole pipeline (``posed_surface``, then GLB), with its errors."""
+    surface, plan = posed_surface(
+        runtime, body, resolution, normals, deadline, timer, lipschitz, fine_lipschitz, max_faces
     )
     with timer.stage("glb"):
         extras = {"ngif.version": runtime.info.version, "resolution": resolution, "normals": normals}

@@ -11,13 +11,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import onnx
 import onnxruntime as ort
 
 from ngif_serve.graph_cut import prune_to_outputs
-from ngif_serve.model_file import ModelInfo
+from ngif_serve.model_file import ModelInfo, check_reference, read_model
 
 
 @dataclass(frozen=True)
@@ -139,3 +140,13 @@ class ModelRuntime:
         body = Body(feeds["pose"], feeds["betas"], feeds["transl"])
         points = feeds["points"]
         return {"sdf": self.sdf(body, points, _unbounded), "normals": self.normals(body, points, _unbounded)}
+
+
+def load_runtime(
+    path: Path, threads: int, chunk_points: int, count: QueryCounter = _uncounted
+) -> ModelRuntime:
+    """The runtime of the model file at ``path``, its reference outputs checked (``ModelError``)."""
+    model, info = read_model(path)
+    runtime = ModelRuntime(model, info, threads, chunk_points, count)
+    check_reference(info, runtime.outputs)
+    return runtime

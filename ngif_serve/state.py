@@ -8,9 +8,9 @@ from pathlib import Path
 
 from ngif_serve.admission import Admission
 from ngif_serve.metrics import Metrics
-from ngif_serve.model_file import ModelError, check_reference, read_model
+from ngif_serve.model_file import ModelError
 from ngif_serve.pipeline import animate
-from ngif_serve.runtime import Body, ModelRuntime
+from ngif_serve.runtime import Body, ModelRuntime, load_runtime
 from ngif_serve.settings import Settings
 from ngif_serve.timing import Deadline, StageTimer
 
@@ -40,11 +40,9 @@ class ServerState:
         """Read, check and warm up the model (blocking); on failure stay not ready and log one line."""
         path = self.settings.model_path
         try:
-            model, info = read_model(path)
-            runtime = ModelRuntime(
-                model, info, self.settings.threads, self.settings.chunk_points, self.metrics.count_queries
+            runtime = load_runtime(
+                path, self.settings.threads, self.settings.chunk_points, self.metrics.count_queries
             )
-            check_reference(info, runtime.outputs)
             warm = Deadline(600.0)
             animate(
                 runtime,
@@ -64,7 +62,7 @@ class ServerState:
             return
         self.runtime = runtime
         self.metrics.ready.set(1)
-        log.info("model ready", extra={"fields": {"model": str(path), "version": info.version}})
+        log.info("model ready", extra={"fields": {"model": str(path), "version": runtime.info.version}})
 
     def _fail(self, path: Path, reason: str) -> None:
         """Log ``reason`` in full; clients see it with the model's file name instead of its path."""

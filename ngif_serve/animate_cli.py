@@ -1,0 +1,93 @@
+"""``ngif-animate``: a motion file (AMASS ``.npz`` or a JSON pose list) → one animated GLB, atomically."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ngif_serve.atomic import atomic_write_bytes
+from ngif_serve.cli import OneLineErrorParser, bounded_type
+from ngif_serve.cores import available_cores
+from ngif_serve.meshing import EmptySurfaceError, MeshTooLargeError
+from ngif_serve.model_file import ModelError
+from ngif_serve.motion import Motion, MotionError
+from ngif_serve.motion_file import read_motion
+from ngif_serve.runtime import load_runtime
+from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
+from ngif_serve.sequence import FrameMeshing, motion_glb
+from ngif_serve.settings import Settings, default_model_path
+from ngif_serve.timing import Deadline
+
+PROG = "ngif-animate"
+NO_DEADLINE_S = 10 * 365 * 86400.0
+
+
+def frame_range(text: str) -> tuple[int, int | None]:
+    """``A:B`` (either side may be empty) → (start, stop); frames A … B-1, counted from 0."""
+    start, sep, stop = text.partition(":")
+    if not sep or not all(part.isdigit() for part in (start, stop) if part):
+        raise argparse.ArgumentTypeError(f"expected A:B with whole numbers (e.g. 0:120), got {text!r}")
+    return int(start or 0), int(stop) if stop else None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineErrorParser(
+        prog=PROG,
+        description="Mesh every frame of a motion with an ngif model into one animated GLB "
+        "(one mesh per frame, shown for its time step; docs/motions.md).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "motion", type=Path, help="AMASS-style .npz (SMPL, SMPL-H or SMPL-X) or a JSON motion"
+    )
+    parser.add_argument("out", type=Path, help="the .glb to write (atomically)")
+    parser.add_argument("--model", type=Path, default=default_model_path(), help="ONNX model file")
+    parser.add_argument(
+        "--resolution",
+        type=bounded_type(int, MIN_RESOLUTION, MAX_RESOLUTION),
+        default=128,
+        help="grid cells along the longest side of each frame's body box",
+    )
+    parser.add_argument("--every", type=bounded_type(int, 1, None), default=1, help="keep every K-th frame")
+    parser.add_argument("--frames", type=frame_range, default=(0, None), help="frames A:B (B excluded)")
+    parser.add_argument(
+        "--threads",
+        type=bounded_type(int, 1, None),
+        default=available_cores(),
+        help="network calls side by side",
+    )
+    return parser
+
+
+def animate_file(args: argparse.Namespace) -> tuple[Motion, int]:
+    """Write the GLB of ``args.motion``; returns the motion animated and the GLB's size in bytes."""
+    try:
+        data = args.motion.read_bytes()
+    except OSError as exc:
+        raise MotionError(f"cannot read {args.motion}: {exc.strerror}") from None
+    motion = read_motion(data).selected(*args.frames, args.every)
+    runtime = load_runtime(args.model, args.threads, Settings().chunk_points)
+    meshing = FrameMeshing(args.resolution)
+    with tqdm(total=len(motion), unit="frame", desc=args.motion.name, file=sys.stderr) as bar:
+        frames = meshing.frames(runtime, motion, Deadline(NO_DEADLINE_S), lambda _: bar.update())
+    glb = motion_glb(frames, motion.fps, runtime.info.version, args.resolution)
+    atomic_write_bytes(args.out, glb)
+    return motion, len(glb)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        motion, size = animate_file(args)
+    except (MotionError, ModelError, EmptySurfaceError, MeshTooLargeError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"{PROG}: error: cannot write {args.out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    per_frame = size / len(motion) / 1024
+    print(f"{args.out}: {len(motion)} frames at {motion.fps:g} fps, {per_frame:.0f} KiB per frame")
+    return 0
