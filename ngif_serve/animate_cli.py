@@ -13,11 +13,11 @@ from ngif_serve.cli import OneLineErrorParser, bounded_type
 from ngif_serve.cores import available_cores
 from ngif_serve.meshing import EmptySurfaceError, MeshTooLargeError
 from ngif_serve.model_file import ModelError
-from ngif_serve.motion import Motion, MotionError
+from ngif_serve.motion import Motion, MotionError, frame_range
 from ngif_serve.motion_file import read_motion
 from ngif_serve.runtime import load_runtime
 from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
-from ngif_serve.sequence import FrameMeshing, motion_glb
+from ngif_serve.sequence import DEFAULT_RESOLUTION, FrameMeshing, motion_glb
 from ngif_serve.settings import Settings, default_model_path
 from ngif_serve.timing import Deadline
 
@@ -25,12 +25,11 @@ PROG = "ngif-animate"
 NO_DEADLINE_S = 10 * 365 * 86400.0
 
 
-def frame_range(text: str) -> tuple[int, int | None]:
-    """``A:B`` (either side may be empty) → (start, stop); frames A … B-1, counted from 0."""
-    start, sep, stop = text.partition(":")
-    if not sep or not all(part.isdigit() for part in (start, stop) if part):
-        raise argparse.ArgumentTypeError(f"expected A:B with whole numbers (e.g. 0:120), got {text!r}")
-    return int(start or 0), int(stop) if stop else None
+def _frames(text: str) -> tuple[int, int | None]:
+    try:
+        return frame_range(text)
+    except MotionError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -48,11 +47,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--resolution",
         type=bounded_type(int, MIN_RESOLUTION, MAX_RESOLUTION),
-        default=128,
+        default=DEFAULT_RESOLUTION,
         help="grid cells along the longest side of each frame's body box",
     )
     parser.add_argument("--every", type=bounded_type(int, 1, None), default=1, help="keep every K-th frame")
-    parser.add_argument("--frames", type=frame_range, default=(0, None), help="frames A:B (B excluded)")
+    parser.add_argument("--frames", type=_frames, default=(0, None), help="frames A:B (B excluded)")
     parser.add_argument(
         "--threads",
         type=bounded_type(int, 1, None),

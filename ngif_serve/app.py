@@ -14,6 +14,7 @@ from fastapi.responses import FileResponse
 from ngif_serve import __version__
 from ngif_serve.api_animate import animate_router
 from ngif_serve.api_ops import router as ops_router
+from ngif_serve.api_sequence import router as sequence_router
 from ngif_serve.errors import install_error_handlers
 from ngif_serve.middleware import RequestContextMiddleware
 from ngif_serve.settings import Settings
@@ -49,6 +50,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_error_handlers(app)
     app.add_middleware(RequestContextMiddleware, metrics=state.metrics)
     app.include_router(animate_router(state.settings.max_resolution))
+    app.include_router(sequence_router)
     app.include_router(ops_router)
     app.mount("/static", ViewerFiles(directory=STATIC_DIR), name="static")
 

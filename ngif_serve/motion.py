@@ -62,7 +62,7 @@ class Motion:
             beta_array = None if betas is None else np.asarray(betas, dtype=np.float64).reshape(-1)
             rate = float(fps)  # type: ignore[arg-type]
         except (TypeError, ValueError) as exc:
-            raise MotionError(f"not numeric arrays: {str(exc).splitlines()[0]}") from None
+            raise MotionError(f"not regular arrays of numbers: {str(exc).splitlines()[0]}") from None
         checked_poses = _checked("poses", pose_array, (-1, 72), POSE_LIMIT)
         count = len(checked_poses)
         if trans_array is None:
@@ -90,3 +90,11 @@ class Motion:
         if not len(poses):
             raise MotionError(f"no frames in {start}:{'' if stop is None else stop} of {len(self)}")
         return Motion(poses, self.trans[picked], self.betas, self.fps / every)
+
+
+def frame_range(text: str) -> tuple[int, int | None]:
+    """``A:B`` (either side may be empty) → (start, stop): frames A … B-1, counted from 0."""
+    start, sep, stop = text.partition(":")
+    if not sep or not all(part.isdigit() for part in (start, stop) if part):
+        raise MotionError(f"frames: expected A:B with whole numbers (e.g. 0:120), got {text!r}")
+    return int(start or 0), int(stop) if stop else None

@@ -26,7 +26,7 @@ LAYOUTS: dict[int, tuple[str, tuple[int, ...]]] = {
     165: ("SMPL-X", (*range(22), 25, 40)),
 }
 FRAME_RATE_KEYS = ("mocap_framerate", "mocap_frame_rate")  # SMPL-H AMASS, SMPL-X AMASS
-NPZ_MAGIC = b"PK"
+NPZ_MAGIC = b"PK\x03\x04"  # a zip archive's first bytes
 
 
 def smpl_poses(poses: np.ndarray) -> np.ndarray:
@@ -37,7 +37,7 @@ def smpl_poses(poses: np.ndarray) -> np.ndarray:
     if layout is None:
         widths = ", ".join(f"{w} ({name})" for w, (name, _) in LAYOUTS.items())
         raise MotionError(f"unknown pose layout: rows of {poses.shape[1]} values, expected {widths}")
-    joints = poses.reshape(len(poses), -1, 3)[:, list(layout[1])]
+    joints = poses.reshape(len(poses), poses.shape[1] // 3, 3)[:, list(layout[1])]
     return joints.reshape(len(poses), 72)
 
 

@@ -14,6 +14,8 @@ from ngif_serve.runtime import Body, ModelRuntime
 from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
 from ngif_serve.timing import Deadline, StageTimer
 
+DEFAULT_RESOLUTION = 128  # a motion's many meshes: a quarter of the queries of /animate's 256
+
 
 def _no_progress(frame: int) -> None:
     """The default ``done`` of ``FrameMeshing.frames``."""

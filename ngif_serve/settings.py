@@ -46,6 +46,15 @@ class Settings:
     )
     retry_after_s: int = field(default=2, metadata=_flag("Retry-After (seconds) sent with 503", 0))
     max_body_bytes: int = field(default=16384, metadata=_flag("request body limit; larger bodies get 413", 1))
+    max_frames: int = field(
+        default=600,
+        metadata=_flag(
+            "cap on the frames of a POST /animate/sequence motion (after --every); more get 413", 1
+        ),
+    )
+    max_sequence_bytes: int = field(
+        default=8 << 20, metadata=_flag("POST /animate/sequence body limit; larger bodies get 413", 1)
+    )
     max_resolution: int = field(
         default=256, metadata=_flag("cap on a request's 'resolution'", MIN_RESOLUTION, MAX_RESOLUTION)
     )

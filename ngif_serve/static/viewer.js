@@ -1,4 +1,5 @@
-// ngif viewer: joint sliders and presets → POST /animate → GLB shown with orbit controls.
+// ngif viewer: joint sliders and presets → POST /animate → GLB shown with orbit controls;
+// a motion file → POST /animate/sequence → an animated GLB played with play/pause and a frame slider.
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
@@ -132,11 +133,16 @@ function resize() {
 }
 window.addEventListener("resize", resize);
 resize();
-renderer.setAnimationLoop(() => { controls.update(); renderer.render(scene, camera); });
+const clock = new THREE.Clock();
+renderer.setAnimationLoop(() => {
+  const delta = clock.getDelta();
+  if (sequence) tickSequence(delta);
+  controls.update();
+  renderer.render(scene, camera);
+});
 
 function show(gltf) {
-  const mesh = gltf.scene.getObjectByProperty("type", "Mesh");
-  mesh.material = material;
+  gltf.scene.traverse((o) => { if (o.isMesh) o.material = material; });
   if (current) { scene.remove(current); current.traverse((o) => o.geometry?.dispose()); }
   current = gltf.scene;
   scene.add(current);
@@ -158,6 +164,7 @@ let again = false;
 let lastUrl = null;
 
 function request() {
+  stopSequence();
   if (inFlight) { again = true; return; }
   inFlight = true;
   again = false;
@@ -202,7 +209,92 @@ async function animate() {
   body.dataset.state = "loaded";
 }
 
+// --- motions: one animated GLB, a mesh per frame switched on for its time step ------------
+const motionFile = document.getElementById("motion-file");
+const motionPlay = document.getElementById("motion-play");
+const motionFrame = document.getElementById("motion-frame");
+const motionLabel = document.getElementById("motion-label");
+let sequence = null; // { mixer, action, frames, fps, playing, seen }
+
+function stopSequence() {
+  if (!sequence) return;
+  sequence.mixer.stopAllAction();
+  sequence = null;
+  motionPlay.disabled = motionFrame.disabled = true;
+  motionLabel.textContent = "–";
+}
+
+function shownFrame() {
+  return current.children.findIndex((node) => node.scale.x > 0);
+}
+
+function tickSequence(delta) {
+  if (sequence.playing) sequence.mixer.update(delta);
+  const frame = shownFrame();
+  if (frame < 0) return;
+  sequence.seen.add(frame);
+  body.dataset.motionSeen = String(sequence.seen.size);
+  body.dataset.motionFrame = String(frame);
+  motionFrame.value = String(frame);
+  motionLabel.textContent = `${frame + 1}/${sequence.frames}`;
+}
+
+function setPlaying(playing) {
+  sequence.playing = playing;
+  motionPlay.textContent = playing ? "❚❚" : "▶";
+  body.dataset.motionState = playing ? "playing" : "paused";
+}
+
+motionPlay.addEventListener("click", () => sequence && setPlaying(!sequence.playing));
+motionFrame.addEventListener("input", () => {
+  if (!sequence) return;
+  setPlaying(false);
+  sequence.action.time = (Number(motionFrame.value) + 0.5) / sequence.fps; // mid-step: STEP keys
+  sequence.mixer.update(0);
+});
+
+async function animateSequence(blob, name) {
+  stopMotion();
+  stopSequence();
+  statusEl.className = "";
+  statusEl.textContent = `animating ${name}…`;
+  const json = name.endsWith(".json");
+  const resolution = document.getElementById("resolution").value;
+  const response = await fetch(`/animate/sequence?resolution=${resolution}`, {
+    method: "POST", headers: { "Content-Type": json ? "application/json" : "application/octet-stream" }, body: blob,
+  });
+  if (!response.ok) {
+    const problem = await response.json().catch(() => ({}));
+    statusEl.className = "error";
+    statusEl.textContent = `${response.status}: ${problem.error?.message ?? response.statusText}`;
+    return;
+  }
+  const gltf = await loader.parseAsync(await response.arrayBuffer(), "");
+  show(gltf);
+  const mixer = new THREE.AnimationMixer(gltf.scene);
+  const action = mixer.clipAction(gltf.animations[0]);
+  action.play();
+  const frames = Number(response.headers.get("X-Ngif-Frames"));
+  sequence = { mixer, action, frames, fps: Number(response.headers.get("X-Ngif-Fps")), seen: new Set() };
+  motionFrame.max = String(frames - 1);
+  motionPlay.disabled = motionFrame.disabled = false;
+  setPlaying(true);
+  body.dataset.motionFrames = String(frames);
+  statsEl.textContent = `${name}: ${frames} frames at ${sequence.fps} fps`;
+  statusEl.textContent = "ready";
+}
+
+motionFile.addEventListener("change", () => {
+  const file = motionFile.files[0];
+  if (file) animateSequence(file, file.name);
+});
+
 const params = new URLSearchParams(window.location.search);
 if (params.has("resolution")) document.getElementById("resolution").value = params.get("resolution");
 setValues(PRESETS[params.get("preset") ?? "A-pose"] ?? {});
-request();
+if (params.has("motion")) { // a motion's URL (tests: a data: URL), played as an uploaded file would be
+  const url = params.get("motion");
+  fetch(url).then((r) => r.blob()).then((blob) => animateSequence(blob, params.get("motion-name") ?? "motion.json"));
+} else {
+  request();
+}
