@@ -133,13 +133,7 @@ function resize() {
 }
 window.addEventListener("resize", resize);
 resize();
-const clock = new THREE.Clock();
-renderer.setAnimationLoop(() => {
-  const delta = clock.getDelta();
-  if (sequence) tickSequence(delta);
-  controls.update();
-  renderer.render(scene, camera);
-});
+renderer.setAnimationLoop(() => { controls.update(); renderer.render(scene, camera); });
 
 function show(gltf) {
   gltf.scene.traverse((o) => { if (o.isMesh) o.material = material; });
@@ -214,10 +208,12 @@ const motionFile = document.getElementById("motion-file");
 const motionPlay = document.getElementById("motion-play");
 const motionFrame = document.getElementById("motion-frame");
 const motionLabel = document.getElementById("motion-label");
-let sequence = null; // { mixer, action, frames, fps, playing, seen }
+let sequence = null; // { mixer, action, frames, fps, playing, seen, timer, ticker }
+const TICK_MS = 1000 / 60; // the playback clock: a timer, not the render loop (which headless browsers starve)
 
 function stopSequence() {
   if (!sequence) return;
+  clearInterval(sequence.ticker);
   sequence.mixer.stopAllAction();
   sequence = null;
   motionPlay.disabled = motionFrame.disabled = true;
@@ -228,8 +224,9 @@ function shownFrame() {
   return current.children.findIndex((node) => node.scale.x > 0);
 }
 
-function tickSequence(delta) {
-  if (sequence.playing) sequence.mixer.update(delta);
+function tickSequence() {
+  sequence.timer.update();
+  if (sequence.playing) sequence.mixer.update(sequence.timer.getDelta());
   const frame = shownFrame();
   if (frame < 0) return;
   sequence.seen.add(frame);
@@ -275,7 +272,9 @@ async function animateSequence(blob, name) {
   const action = mixer.clipAction(gltf.animations[0]);
   action.play();
   const frames = Number(response.headers.get("X-Ngif-Frames"));
-  sequence = { mixer, action, frames, fps: Number(response.headers.get("X-Ngif-Fps")), seen: new Set() };
+  const fps = Number(response.headers.get("X-Ngif-Fps"));
+  sequence = { mixer, action, frames, fps, seen: new Set(), timer: new THREE.Timer() };
+  sequence.ticker = setInterval(tickSequence, TICK_MS);
   motionFrame.max = String(frames - 1);
   motionPlay.disabled = motionFrame.disabled = false;
   setPlaying(true);

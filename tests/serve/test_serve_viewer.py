@@ -1,13 +1,16 @@
-"""The viewer page in headless Chromium: loads a mesh, draws it, keeps the console clean."""
+"""The viewer page in headless Chromium: loads a mesh, draws it, plays a motion, keeps the console clean."""
 
 from __future__ import annotations
 
+import base64
 import re
 import shutil
 import subprocess
 from pathlib import Path
+from urllib.parse import quote
 
 import pytest
+from motions import arm_raise, json_motion
 from serve_helpers import REPO, ServerProcess, call, need_tool
 from skimage.io import imread
 
@@ -71,3 +74,20 @@ def test_screenshot_shows_the_body(page_url: str, tmp_path: Path) -> None:
     skin = (r - b > 25) & (r > g) & (g > b)  # the mesh's warm material against the grey-blue scene
     assert skin.mean() > 0.03, f"only {skin.mean():.3%} of the view shows the mesh"
     assert image.std() > 10  # not blank
+
+
+def test_viewer_plays_a_motion_through_every_frame(server: ServerProcess, tmp_path: Path) -> None:
+    """The motion control's path (a file's bytes → POST /animate/sequence → animated GLB) with the
+    motion given as a data: URL; playback shows each of its frames in turn."""
+    motion = base64.b64encode(json_motion(arm_raise(4), 4)).decode()
+    url = f"http://127.0.0.1:{server.port}/?resolution=64&motion=" + quote(
+        f"data:application/json;base64,{motion}", safe=""
+    )
+    run = chromium(tmp_path, url, "--dump-dom")
+    body = re.search(r"<body[^>]*>", run.stdout)
+    assert body, run.stdout[-2000:]
+    attributes = dict(re.findall(r'data-([\w-]+)="([^"]*)"', body.group(0)))
+    assert attributes["errors"] == "0" and attributes["motion-frames"] == "4", body.group(0)
+    assert attributes["motion-state"] == "playing" and attributes["motion-seen"] == "4", body.group(0)
+    assert console_lines(run) == []
+    assert any(r.get("path") == "/animate/sequence" and r.get("status") == 200 for r in server.log_records())
