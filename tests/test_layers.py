@@ -1,6 +1,7 @@
 """The import graph, parsed from the source (every import, at any depth): ngif_train's packages only
 import down the order of docs/architecture.md, and the flow ngif_train → export → ngif_serve has no
-way back. (tests/serve/test_serve_ops.py checks the same of ngif_serve at run time.)"""
+way back; ngif_ray (the optional Ray extra) sits beside ngif_serve, which never imports it.
+(tests/serve/test_serve_ops.py checks the same of ngif_serve at run time.)"""
 
 import ast
 from collections.abc import Iterator
@@ -9,7 +10,12 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-ROOTS = {"ngif_train": REPO / "ngif_train", "ngif_export": REPO / "export", "ngif_serve": REPO / "ngif_serve"}
+ROOTS = {
+    "ngif_train": REPO / "ngif_train",
+    "ngif_export": REPO / "export",
+    "ngif_serve": REPO / "ngif_serve",
+    "ngif_ray": REPO / "ngif_ray",
+}
 
 # ngif_train's packages, lowest first; a package imports only from lower ranks (never from its own
 # rank), and the top-level modules (errors, parallel, cli_errors) import no package.
@@ -130,7 +136,11 @@ def test_ngif_train_imports_only_down_its_layers() -> None:
 
 @pytest.mark.parametrize(
     ("top", "forbidden"),
-    [("ngif_serve", ("torch", "ngif_train", "ngif_export")), ("ngif_train", ("ngif_export",))],
+    [
+        ("ngif_serve", ("torch", "ngif_train", "ngif_export", "ray", "ngif_ray")),
+        ("ngif_ray", ("torch", "ngif_train", "ngif_export")),
+        ("ngif_train", ("ngif_export",)),
+    ],
 )
 def test_the_flow_has_no_way_back(top: str, forbidden: tuple[str, ...]) -> None:
     back = sorted(

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_every_package_is_listed() -> None:
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed = set(config["packages"])
-    found = {p for p in find_packages(ROOT, include=["ngif_train*", "ngif_serve*"])}
+    found = {p for p in find_packages(ROOT, include=["ngif_train*", "ngif_serve*", "ngif_ray*"])}
     found |= {"ngif_export" + p[len("export") :] for p in find_packages(ROOT, include=["export*"])}
     assert found <= listed, f"add to pyproject.toml packages: {sorted(found - listed)}"
     assert config["package-dir"] == {"ngif_export": "export"}

@@ -142,12 +142,13 @@ def test_port_in_use_is_one_line_and_exit_2() -> None:
 
 
 def test_imports_without_torch_or_ngif_train(fake_model: Path) -> None:
-    """Every ngif_serve module imports, and an app is built, with torch and ngif_train unimportable."""
+    """Every ngif_serve module imports, and an app is built, with torch, ngif_train and Ray
+    unimportable."""
     code = f"""
 import importlib, pkgutil, sys
 class Block:
     def find_spec(self, name, path=None, target=None):
-        if name.split(".")[0] in ("torch", "ngif_train", "ngif_export"):
+        if name.split(".")[0] in ("torch", "ngif_train", "ngif_export", "ray", "ngif_ray"):
             raise ImportError("blocked: " + name)
 sys.meta_path.insert(0, Block())
 import ngif_serve
