@@ -20,10 +20,10 @@ from ngif_serve.meshing import Mesh
 from ngif_serve.model_file import ModelError, read_model
 from ngif_serve.motion import Motion, MotionError
 from ngif_serve.motion_file import read_motion
-from ngif_serve.pipeline import Surface
+from ngif_serve.pipeline import Meshing, Surface
 from ngif_serve.runtime import Body, load_runtime
 from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
-from ngif_serve.sequence import DEFAULT_RESOLUTION, FrameMeshing, motion_glb
+from ngif_serve.sequence import DEFAULT_RESOLUTION, frame_surface, motion_glb
 from ngif_serve.settings import Settings, default_model_path
 from ngif_serve.timing import Deadline
 
@@ -37,11 +37,11 @@ class FrameMesher:
 
     def __init__(self, model: str, resolution: int, threads: int = 1) -> None:
         self.runtime = load_runtime(Path(model), threads, Settings().chunk_points)
-        self.meshing = FrameMeshing(resolution)
+        self.meshing = Meshing(resolution)
 
     def __call__(self, batch: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         surfaces = [
-            self.meshing.surface(self.runtime, Body(pose, betas, trans), Deadline(NO_DEADLINE_S))
+            frame_surface(self.meshing, self.runtime, Body(pose, betas, trans), Deadline(NO_DEADLINE_S))
             for pose, betas, trans in zip(batch["pose"], batch["betas"], batch["trans"], strict=True)
         ]
 

@@ -15,9 +15,10 @@ from ngif_serve.meshing import EmptySurfaceError, MeshTooLargeError
 from ngif_serve.model_file import ModelError
 from ngif_serve.motion import Motion, MotionError, frame_range
 from ngif_serve.motion_file import read_motion
+from ngif_serve.pipeline import Meshing
 from ngif_serve.runtime import load_runtime
 from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
-from ngif_serve.sequence import DEFAULT_RESOLUTION, FrameMeshing, motion_glb
+from ngif_serve.sequence import DEFAULT_RESOLUTION, mesh_frames, motion_glb
 from ngif_serve.settings import Settings, default_model_path
 from ngif_serve.timing import Deadline
 
@@ -69,9 +70,10 @@ def animate_file(args: argparse.Namespace) -> tuple[Motion, int]:
         raise MotionError(f"cannot read {args.motion}: {exc.strerror}") from None
     motion = read_motion(data).selected(*args.frames, args.every)
     runtime = load_runtime(args.model, args.threads, Settings().chunk_points)
-    meshing = FrameMeshing(args.resolution)
     with tqdm(total=len(motion), unit="frame", desc=args.motion.name, file=sys.stderr) as bar:
-        frames = meshing.frames(runtime, motion, Deadline(NO_DEADLINE_S), lambda _: bar.update())
+        frames = mesh_frames(
+            Meshing(args.resolution), runtime, motion, Deadline(NO_DEADLINE_S), lambda _: bar.update()
+        )
     glb = motion_glb(frames, motion.fps, runtime.info.version, args.resolution)
     atomic_write_bytes(args.out, glb)
     return motion, len(glb)

@@ -12,10 +12,11 @@ from ngif_serve.errors import ApiError
 from ngif_serve.glb import MEDIA_TYPE
 from ngif_serve.motion import MAX_FPS, Motion, MotionError, frame_range
 from ngif_serve.motion_file import read_motion
+from ngif_serve.pipeline import Meshing
 from ngif_serve.request_body import read_body
 from ngif_serve.runtime import ModelRuntime
 from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
-from ngif_serve.sequence import DEFAULT_RESOLUTION, FrameMeshing, motion_glb
+from ngif_serve.sequence import DEFAULT_RESOLUTION, mesh_frames, motion_glb
 from ngif_serve.settings import Settings
 from ngif_serve.timing import Deadline, StageTimer
 
@@ -94,11 +95,11 @@ async def sequence_endpoint(
     grid = resolution or min(DEFAULT_RESOLUTION, settings.max_resolution)
     check_resolution(grid, settings.max_resolution)
     motion = _motion(body, frames, every, settings.max_frames)
-    meshing = FrameMeshing(grid, settings.band_lipschitz, settings.fine_band_lipschitz, settings.max_faces)
+    meshing = Meshing(grid, settings.band_lipschitz, settings.fine_band_lipschitz, settings.max_faces)
 
     def work(runtime: ModelRuntime, deadline: Deadline, timer: StageTimer) -> bytes:
         with timer.stage("frames"):
-            surfaces = meshing.frames(runtime, motion, deadline)
+            surfaces = mesh_frames(meshing, runtime, motion, deadline)
         with timer.stage("glb"):
             return motion_glb(surfaces, motion.fps, runtime.info.version, grid)
 

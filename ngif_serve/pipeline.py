@@ -18,6 +18,7 @@ from ngif_serve.glb import encode_glb
 from ngif_serve.grid import GridPlan, plan_grid
 from ngif_serve.meshing import Mesh, MeshTooLargeError, extract_mesh, face_normals, unit_normals
 from ngif_serve.runtime import Body, ModelRuntime
+from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
 from ngif_serve.timing import Deadline, StageTimer
 
 NormalsMode = Literal["network", "mesh"]
@@ -78,44 +79,45 @@ class Animation:
     dense_queries: int
 
 
-def posed_surface(
-    runtime: ModelRuntime,
-    body: Body,
-    resolution: int,
-    normals: NormalsMode,
-    deadline: Deadline,
-    timer: StageTimer,
-    lipschitz: float,
-    fine_lipschitz: float,
-    max_faces: int | None = None,
-) -> tuple[Surface, GridPlan]:
-    """The surface of ``body`` and the grid it was meshed on; raises ``EmptySurfaceError``,
-    ``MeshTooLargeError`` (past ``max_faces``), ``DeadlineExceededError`` or ``ClientGoneError``."""
-    with timer.stage("joints"):
-        joints = runtime.joints(body)
-    plan = plan_grid(joints, runtime.info.bounds_margin, resolution)
+@dataclass(frozen=True)
+class Meshing:
+    """How a body is meshed: grid resolution, the narrow band's gradient bounds, the face cap."""
 
-    def sdf(points: np.ndarray) -> np.ndarray:
-        start = time.perf_counter()
-        try:
-            return runtime.sdf(body, points, deadline.check)
-        finally:
-            timer.add("grid_net", time.perf_counter() - start)
+    resolution: int
+    lipschitz: float = BAND_LIPSCHITZ
+    fine_lipschitz: float = FINE_BAND_LIPSCHITZ
+    max_faces: int | None = None
 
-    def network(vertices: np.ndarray) -> np.ndarray:
-        return runtime.normals(body, vertices, deadline.check)
+    def surface(
+        self, runtime: ModelRuntime, body: Body, normals: NormalsMode, deadline: Deadline, timer: StageTimer
+    ) -> tuple[Surface, GridPlan]:
+        """The surface of ``body`` and the grid it was meshed on; raises ``EmptySurfaceError``,
+        ``MeshTooLargeError`` (past ``max_faces``), ``DeadlineExceededError`` or ``ClientGoneError``."""
+        with timer.stage("joints"):
+            joints = runtime.joints(body)
+        plan = plan_grid(joints, runtime.info.bounds_margin, self.resolution)
 
-    surface = extract(
-        plan,
-        sdf,
-        network if normals == "network" else None,
-        lipschitz,
-        fine_lipschitz,
-        timer,
-        deadline.check,
-        max_faces,
-    )
-    return surface, plan
+        def sdf(points: np.ndarray) -> np.ndarray:
+            start = time.perf_counter()
+            try:
+                return runtime.sdf(body, points, deadline.check)
+            finally:
+                timer.add("grid_net", time.perf_counter() - start)
+
+        def network(vertices: np.ndarray) -> np.ndarray:
+            return runtime.normals(body, vertices, deadline.check)
+
+        surface = extract(
+            plan,
+            sdf,
+            network if normals == "network" else None,
+            self.lipschitz,
+            self.fine_lipschitz,
+            timer,
+            deadline.check,
+            self.max_faces,
+        )
+        return surface, plan
 
 
 def animate(
@@ -129,10 +131,9 @@ def animate(
     fine_lipschitz: float,
     max_faces: int | None = None,
 ) -> Animation:
-    """Run the whole pipeline (``posed_surface``, then GLB), with its errors."""
-    surface, plan = posed_surface(
-        runtime, body, resolution, normals, deadline, timer, lipschitz, fine_lipschitz, max_faces
-    )
+    """Run the whole pipeline (``Meshing.surface``, then GLB), with its errors."""
+    meshing = Meshing(resolution, lipschitz, fine_lipschitz, max_faces)
+    surface, plan = meshing.surface(runtime, body, normals, deadline, timer)
     with timer.stage("glb"):
         extras = {"ngif.version": runtime.info.version, "resolution": resolution, "normals": normals}
         glb = encode_glb(surface.mesh.vertices, surface.normals, surface.mesh.faces, extras)

@@ -1,67 +1,49 @@
 """A motion meshed frame by frame (network normals) into one animated GLB: the CLI, the server's
-``POST /animate/sequence`` and the Ray pipeline all go through ``FrameMeshing`` and ``motion_glb``."""
+``POST /animate/sequence`` and the Ray pipeline all go through ``frame_surface`` and ``motion_glb``."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 from ngif_serve.animated_glb import encode_animated_glb
 from ngif_serve.meshing import EmptySurfaceError, MeshTooLargeError
 from ngif_serve.motion import Motion
-from ngif_serve.pipeline import Surface, posed_surface
+from ngif_serve.pipeline import Meshing, Surface
 from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
 from ngif_serve.timing import Deadline, StageTimer
 
 DEFAULT_RESOLUTION = 128  # a motion's many meshes: a quarter of the queries of /animate's 256
 
 
 def _no_progress(frame: int) -> None:
-    """The default ``done`` of ``FrameMeshing.frames``."""
+    """The default ``done`` of ``mesh_frames``."""
 
 
-@dataclass(frozen=True)
-class FrameMeshing:
-    """How each frame is meshed: grid resolution, narrow-band bounds, the face cap."""
+def frame_surface(meshing: Meshing, runtime: ModelRuntime, body: Body, deadline: Deadline) -> Surface:
+    """One frame's surface with network normals; the errors of ``Meshing.surface``."""
+    surface, _ = meshing.surface(runtime, body, "network", deadline, StageTimer())
+    return surface
 
-    resolution: int
-    lipschitz: float = BAND_LIPSCHITZ
-    fine_lipschitz: float = FINE_BAND_LIPSCHITZ
-    max_faces: int | None = None
 
-    def surface(self, runtime: ModelRuntime, body: Body, deadline: Deadline) -> Surface:
-        """One frame's surface with network normals; the errors of ``posed_surface``."""
-        surface, _ = posed_surface(
-            runtime,
-            body,
-            self.resolution,
-            "network",
-            deadline,
-            StageTimer(),
-            self.lipschitz,
-            self.fine_lipschitz,
-            self.max_faces,
-        )
-        return surface
-
-    def frames(
-        self,
-        runtime: ModelRuntime,
-        motion: Motion,
-        deadline: Deadline,
-        done: Callable[[int], None] = _no_progress,
-    ) -> list[Surface]:
-        """Every frame's surface in order, ``done(i)`` after frame ``i``; the errors of ``surface``,
-        naming the frame."""
-        surfaces = []
-        for i in range(len(motion)):
-            try:
-                surfaces.append(self.surface(runtime, motion.body(i, runtime.info.default_betas), deadline))
-            except (EmptySurfaceError, MeshTooLargeError) as exc:
-                raise type(exc)(f"frame {i}: {exc}") from None
-            done(i)
-        return surfaces
+def mesh_frames(
+    meshing: Meshing,
+    runtime: ModelRuntime,
+    motion: Motion,
+    deadline: Deadline,
+    done: Callable[[int], None] = _no_progress,
+) -> list[Surface]:
+    """Every frame's surface in order, ``done(i)`` after frame ``i``; the errors of
+    ``Meshing.surface``, naming the frame."""
+    surfaces = []
+    for i in range(len(motion)):
+        try:
+            surfaces.append(
+                frame_surface(meshing, runtime, motion.body(i, runtime.info.default_betas), deadline)
+            )
+        except (EmptySurfaceError, MeshTooLargeError) as exc:
+            raise type(exc)(f"frame {i}: {exc}") from None
+        done(i)
+    return surfaces
 
 
 def motion_glb(frames: Sequence[Surface], fps: float, version: str, resolution: int) -> bytes:
