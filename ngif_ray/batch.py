@@ -6,6 +6,7 @@ session set per actor, then one GLB per motion written atomically: the bytes ``n
 
 from __future__ import annotations
 
+import math
 import sys
 from collections import defaultdict
 from dataclasses import dataclass
@@ -27,21 +28,19 @@ from ngif_serve.sequence import DEFAULT_RESOLUTION, frame_surface, motion_glb
 from ngif_serve.settings import Settings, default_model_path
 from ngif_serve.timing import Deadline
 
-NO_DEADLINE_S = 10 * 365 * 86400.0
-
 
 class FrameMesher:
-    """A Ray Data actor: loads the model once, then meshes batches of frame rows
+    """A Ray Data actor on one core: loads the model once, then meshes batches of frame rows
     (``motion``, ``frame``, ``pose`` [72], ``betas`` [10], ``trans`` [3]) into
     ``vertices``, ``normals`` and ``faces``."""
 
-    def __init__(self, model: str, resolution: int, threads: int = 1) -> None:
-        self.runtime = load_runtime(Path(model), threads, Settings().chunk_points)
+    def __init__(self, model: str, resolution: int) -> None:
+        self.runtime = load_runtime(Path(model), 1, Settings().chunk_points)
         self.meshing = Meshing(resolution)
 
     def __call__(self, batch: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         surfaces = [
-            frame_surface(self.meshing, self.runtime, Body(pose, betas, trans), Deadline(NO_DEADLINE_S))
+            frame_surface(self.meshing, self.runtime, Body(pose, betas, trans), Deadline(math.inf))
             for pose, betas, trans in zip(batch["pose"], batch["betas"], batch["trans"], strict=True)
         ]
 

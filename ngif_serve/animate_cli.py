@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -23,7 +24,6 @@ from ngif_serve.settings import Settings, default_model_path
 from ngif_serve.timing import Deadline
 
 PROG = "ngif-animate"
-NO_DEADLINE_S = 10 * 365 * 86400.0
 
 
 def _frames(text: str) -> tuple[int, int | None]:
@@ -72,7 +72,7 @@ def animate_file(args: argparse.Namespace) -> tuple[Motion, int]:
     runtime = load_runtime(args.model, args.threads, Settings().chunk_points)
     with tqdm(total=len(motion), unit="frame", desc=args.motion.name, file=sys.stderr) as bar:
         frames = mesh_frames(
-            Meshing(args.resolution), runtime, motion, Deadline(NO_DEADLINE_S), lambda _: bar.update()
+            Meshing(args.resolution), runtime, motion, Deadline(math.inf), lambda _: bar.update()
         )
     glb = motion_glb(frames, motion.fps, runtime.info.version, args.resolution)
     atomic_write_bytes(args.out, glb)
