@@ -19,6 +19,7 @@ COPY pyproject.toml README.md ./
 COPY ngif_serve ngif_serve
 COPY ngif_train ngif_train
 COPY export export
+COPY ngif_ray ngif_ray
 COPY --from=viewer /src/ngif_serve/static/vendor ngif_serve/static/vendor
 RUN python -m venv /opt/ngif
 RUN /opt/ngif/bin/pip install /src
