@@ -73,6 +73,8 @@ FLAG_VALUES = {
     "deadline_s": ("2.5", 2.5),
     "retry_after_s": ("7", 7),
     "max_body_bytes": ("100", 100),
+    "max_frames": ("7", 7),
+    "max_sequence_bytes": ("1000", 1000),
     "max_resolution": ("512", 512),
     "threads": ("997", 997),
     "chunk_points": ("4096", 4096),
