@@ -101,18 +101,19 @@ def _mesh(buffer: _Buffer, surface: Surface) -> tuple[dict[str, Any], list[float
 
 def _visibility(buffer: _Buffer, frame: int, count: int, fps: float) -> tuple[int, int]:
     """Time and scale accessors of frame ``frame``'s STEP keyframes: on during its step."""
-    keys = {0: 0.0, frame: 1.0, frame + 1: 1.0 if frame + 1 == count else 0.0}
-    keys[count] = 1.0 if frame == count - 1 else 0.0
-    times = np.array(sorted(keys), np.float64) / fps
-    scales = np.repeat(np.array([keys[k] for k in sorted(keys)], "<f4")[:, None], 3, axis=1)
+    last = frame == count - 1  # stays on to the end
+    keys = {0: 0.0, frame: 1.0, frame + 1: float(last), count: float(last)}  # frame 0 overrides key 0
+    at, values = zip(*sorted(keys.items()), strict=True)
+    times = (np.array(at, np.float64) / fps).astype("<f4")
+    scales = np.repeat(np.array(values, "<f4")[:, None], 3, axis=1)
     time_accessor = buffer.add(
-        times.astype("<f4"),
+        times,
         {
             "componentType": FLOAT,
             "count": len(times),
             "type": "SCALAR",
-            "min": [float(times.astype("<f4").min())],
-            "max": [float(times.astype("<f4").max())],
+            "min": [float(times.min())],
+            "max": [float(times.max())],
         },
         None,
         None,
