@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from motion_glb_reader import AnimatedGlb
 from motions import arm_raise, json_motion, npz_motion
-from serve_helpers import HOST, call, free_port
+from serve_helpers import HOST, REPO, call, free_port
 from test_animate_cli import ngif_animate
 
 if os.environ.get("CI"):
@@ -108,3 +108,20 @@ def test_serve_replicas_answer_with_the_cli_glb(
         assert bad.status == 422 and bad.json()["error"]["code"] == "invalid_motion"
     finally:
         serve.shutdown()
+
+
+def test_the_documented_rayservice_names_a_working_builder() -> None:
+    """docs/motions.md's RayService: its import path and arguments build the deployment."""
+    import importlib
+    import re
+
+    import yaml
+    from ray.serve import Application
+
+    text = (REPO / "docs" / "motions.md").read_text()
+    service = yaml.safe_load(re.search(r"```yaml\n(.*?)```", text, re.S).group(1))
+    (application,) = yaml.safe_load(service["spec"]["serveConfigV2"])["applications"]
+    module, _, name = application["import_path"].partition(":")
+    built = getattr(importlib.import_module(module), name)(application["args"])
+    assert isinstance(built, Application)
+    assert service["spec"]["rayClusterConfig"]["rayVersion"] == ray.__version__
