@@ -29,9 +29,9 @@ from ngif_train.synth.subject import scan_frame
 BUNDLED = {"dress": default_model_path(), "tight": default_model_path().with_name("tight.onnx")}
 # (garment, preset) → why it is not yet whole (measured at 256³, docs/evaluation.md)
 NOT_YET = {
-    ("dress", "Walk"): "the hem splits between the legs: ghost area 8 %",
-    ("dress", "Wave"): "specks around the raised hand: ghost area 8 %",
-    ("dress", "Sit"): "torn dress over the thighs, a sheet below the knees: ghost area 21 %",
+    ("dress", "Walk"): "the hem between the legs: ghost area 2 %",
+    ("dress", "Wave"): "around the raised hand: ghost area 5 %",
+    ("dress", "Sit"): "the dress over the thighs: ghost area 6 %",
     ("tight", "Wave"): "specks around the raised hand: ghost area 2 %",
     ("tight", "Sit"): "small cavities at the hip crease: ghost area 3 %",
 }

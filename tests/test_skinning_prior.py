@@ -121,7 +121,7 @@ def test_cycle_gate_removes_folded_free_space_but_keeps_the_body(body, walk_fold
     """With an SDF that says "inside" everywhere, the cycle gate leaves the body inside and puts
     free space that the blend folds into the canonical body outside (a ghost removed)."""
     pose, on_body, behind = walk_fold
-    model = _tiny_model(body)
+    model = _tiny_model(body, cycle_gate=0.1)
     with torch.no_grad():
         model.sdf_net.mlp.zero_output().out.bias.fill_(-1.0)
     zeros = torch.zeros(1, 3)
@@ -136,7 +136,7 @@ def test_cycle_feature_shows_f_csdf_which_points_are_folded(body, walk_fold, mon
     """f_CSDF's last input is the cycle distance (in units of 0.1 m): a few mm on the body, over
     the gate on free space folded into the canonical body, so the network can tell the two apart."""
     pose, on_body, behind = walk_fold
-    model = _tiny_model(body, cycle_feature=True)
+    model = _tiny_model(body, cycle_feature=True, cycle_gate=0.1)
     seen: list[torch.Tensor] = []
     forward = model.sdf_net.forward
     monkeypatch.setattr(model.sdf_net, "forward", lambda x, cond: seen.append(cond) or forward(x, cond))

@@ -71,8 +71,9 @@ class ModelConfig:
     kinematic chain (`ngif_train.model.features.chain_matrix`); off, the paper's w∘θ.
     cycle_gate: a posed point whose un-posing is inconsistent — re-posed from its canonical place
     with the prior's canonical weights it lands more than `cycle_gate` metres plus its distance
-    away — is outside (`ngif_train.model.neural_gif`); None switches the gate off. cycle_feature:
-    that cycle distance is an input of f_CSDF and f_norm (needs the skinning prior; ignored without).
+    away — is outside (`ngif_train.model.neural_gif`); None (the default) switches the gate off.
+    cycle_feature: that cycle distance is an input of f_CSDF and f_norm (needs the skinning prior;
+    ignored without).
     """
 
     skinning: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=4, octaves=4))
@@ -85,7 +86,7 @@ class ModelConfig:
         default_factory=lambda: PriorConfig(floor=0.005, spread=0.1, anchors=1024)
     )
     pose_chain: bool = True  # w∘θ weighs each joint by the point's weight on it and on its descendants
-    cycle_gate: float | None = 0.1  # m: sdf ≥ (cycle distance − this) (needs the skinning prior)
+    cycle_gate: float | None = None  # m: sdf ≥ (cycle distance − this) (needs the skinning prior)
     cycle_feature: bool = True  # the cycle distance is an input of f_CSDF and f_norm
     base_frequency: float = math.pi  # rad/m of the lowest octave
     leaky_slope: float = 0.1
