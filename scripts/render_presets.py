@@ -15,9 +15,8 @@ import numpy as np
 import trimesh
 
 from ngif_serve.model_file import read_model
-from ngif_serve.pipeline import animate
+from ngif_serve.pipeline import Meshing
 from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
 from ngif_serve.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import evaluate_meshes
@@ -42,16 +41,10 @@ def main() -> None:
     for name in PRESET_NAMES:
         pose = preset_pose(name)
         served = Body.of(pose.tolist(), [0.0] * 10, [0.0] * 3)
-        served_mesh = animate(
-            runtime,
-            served,
-            args.resolution,
-            "mesh",
-            Deadline(math.inf),
-            StageTimer(),
-            BAND_LIPSCHITZ,
-            FINE_BAND_LIPSCHITZ,
-        ).mesh
+        surface, _ = Meshing(args.resolution).surface(
+            runtime, served, "mesh", Deadline(math.inf), StageTimer()
+        )
+        served_mesh = surface.mesh
         mesh = trimesh.Trimesh(served_mesh.vertices, served_mesh.faces, process=False)
         truth = scan_frame(body, parts, pose, np.zeros(3), args.garment, seed=0)
         m = evaluate_meshes(mesh, truth)

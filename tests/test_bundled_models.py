@@ -17,9 +17,9 @@ import trimesh
 from viewer_presets import viewer_presets
 
 from ngif_serve.model_file import read_model
-from ngif_serve.pipeline import animate
+from ngif_serve.pipeline import Meshing
 from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ, default_model_path
+from ngif_serve.settings import default_model_path
 from ngif_serve.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import component_labels, evaluate_meshes
@@ -64,9 +64,7 @@ def test_bundled_model_meshes_the_preset_whole(garment: str, preset: str) -> Non
     runtime = _runtime(garment)
     pose = viewer_presets()[preset]
     served = Body.of(pose.tolist(), [0.0] * 10, [0.0, 0.0, 0.0])
-    served_mesh = animate(
-        runtime, served, 256, "mesh", Deadline(math.inf), StageTimer(), BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
-    ).mesh
+    served_mesh = Meshing(256).surface(runtime, served, "mesh", Deadline(math.inf), StageTimer())[0].mesh
     mesh = trimesh.Trimesh(served_mesh.vertices, served_mesh.faces, process=False)
     area = np.bincount(component_labels(mesh), weights=mesh.area_faces)
     body, parts = _body()

@@ -15,9 +15,9 @@ import trimesh
 from ngif_export.metadata import file_sha256
 from ngif_serve.contract import CHECKPOINT_KEY
 from ngif_serve.model_file import read_model
-from ngif_serve.pipeline import animate
+from ngif_serve.pipeline import Meshing
 from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ, default_model_path
+from ngif_serve.settings import default_model_path
 from ngif_serve.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import evaluate_meshes
@@ -94,16 +94,8 @@ def test_bundled_model_holds_its_held_out_figures(garment: str, motion: str, fra
     runtime = ModelRuntime(model, info, threads=2, chunk_points=16384)
     body = load_mannequin(np.asarray(info.default_betas, dtype=np.float64))
     poses, trans = motion_frames(motion, body.skeleton)
-    mesh = animate(
-        runtime,
-        Body.of(poses[frame].tolist(), list(info.default_betas), trans[frame].tolist()),
-        256,
-        "mesh",
-        Deadline(math.inf),
-        StageTimer(),
-        BAND_LIPSCHITZ,
-        FINE_BAND_LIPSCHITZ,
-    ).mesh
+    served = Body.of(poses[frame].tolist(), list(info.default_betas), trans[frame].tolist())
+    mesh = Meshing(256).surface(runtime, served, "mesh", Deadline(math.inf), StageTimer())[0].mesh
     truth = scan_frame(body, body_parts(body.faces), poses[frame], trans[frame], garment, seed=0)
     metrics = evaluate_meshes(
         trimesh.Trimesh(mesh.vertices, mesh.faces, process=False), truth, n_surface=50_000, n_volume=100_000

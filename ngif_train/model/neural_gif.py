@@ -13,8 +13,8 @@ or its parts' capsules (`skinning_prior`); without one, w = softmax(f_w(…)), t
 cycle distance c always re-poses with the capsules' canonical weights (cheap, and smooth enough
 there). It tells f_CSDF and f_norm (`cycle_feature`, as LEAP feeds it to its occupancy network)
 which of the posed points that un-pose to one canonical place it is looking at: where bones bend,
-blending folds free space onto the body, and only c tells the two apart. The gate (`cycle_gate` g)
-declares a point outside outright;
+blending folds free space onto the body, and only c tells the two apart. The gate (`cycle_gate` g,
+off by default) declares a point outside outright at query time.
 w' = w summed down the kinematic chain (`pose_chain`; without it w' = w, the paper's w∘θ).
 Everything is batched tensor code without data-dependent control flow, so it traces to ONNX.
 """
@@ -43,7 +43,7 @@ from ngif_train.model.skinning_prior import SkinningPrior
 
 POSE_COND_DIM = 3 * (NUM_JOINTS - 1)  # w∘θ without the root
 _NORMAL_EPS = 1e-12
-_GATE_FLOOR = 0.02  # m: the cycle gate's canonical weights need no sharp part boundaries (and a
+_GATE_FLOOR = 0.02  # m: the cycle distance's canonical weights need no sharp part boundaries (and a
 # sharp kernel would make the gate jump with float round-off where two parts tie)
 _CYCLE_SCALE = 0.1  # m: the cycle distance as f_CSDF's input, c / this
 _PRIOR_EPS = 1e-3  # log(w_prior + ε): a joint the prior rules out can still be reached by the residual
@@ -92,7 +92,7 @@ class NeuralGIF(torch.nn.Module):
         )
         if config.pose_chain:
             self.register_buffer("chain", chain_matrix(self.skeleton.parents), persistent=False)
-        self.prior = None  # the capsules: the mapping's prior without anchors, and the cycle gate's
+        self.prior = None  # the capsules: the mapping's prior without anchors, and the cycle distance's
         self.anchor_prior = None
         if prior is not None and prior.anchors:
             self.anchor_prior = AnchorPrior(prior)
