@@ -23,7 +23,7 @@ COPY ngif_ray ngif_ray
 COPY --from=viewer /src/ngif_serve/static/vendor ngif_serve/static/vendor
 RUN python -m venv /opt/ngif
 RUN /opt/ngif/bin/pip install /src
-RUN /opt/ngif/bin/python -c "from ngif_serve.settings import default_model_path as p; assert p().is_file(), f'{p()} missing'" \
+RUN /opt/ngif/bin/python -c "from ngif_serve.api.settings import default_model_path as p; assert p().is_file(), f'{p()} missing'" \
     && rm -rf /src \
     && useradd --system --uid 10001 --no-create-home --shell /usr/sbin/nologin ngif
 ENV PATH=/opt/ngif/bin:$PATH

@@ -19,7 +19,7 @@ import torch
 from yardstick import yardstick_line
 
 from ngif_export.onnx_export import export_graph
-from ngif_serve.graph_cut import prune_to_outputs
+from ngif_serve.engine.graph_cut import prune_to_outputs
 from ngif_train.model.checkpoint import load_checkpoint
 
 CHUNK = 65_536

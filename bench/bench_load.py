@@ -30,7 +30,7 @@ from fake_model import POSES
 from serve_helpers import HOST, ServerProcess
 from yardstick import yardstick_line
 
-from ngif_serve.settings import default_model_path
+from ngif_serve.api.settings import default_model_path
 
 SHED_GOAL_MS = 100.0
 

@@ -29,10 +29,10 @@ from fake_model import POSES, write_fake_model
 from serve_helpers import ServerProcess, animate
 from yardstick import yardstick_line
 
-from ngif_serve.graph_cut import prune_to_outputs
-from ngif_serve.model_file import read_model
-from ngif_serve.runtime import Body, GraphSession, ModelRuntime, session_options
-from ngif_serve.settings import Settings
+from ngif_serve.api.settings import Settings
+from ngif_serve.engine.graph_cut import prune_to_outputs
+from ngif_serve.engine.model_file import read_model
+from ngif_serve.engine.runtime import Body, GraphSession, ModelRuntime, session_options
 
 STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
 

@@ -6,7 +6,7 @@ so that one trace captures all of it. Inputs are unbatched, as the server sends 
 
 import torch
 
-from ngif_serve.contract import OUTPUTS, SDF_ONLY_OUTPUTS
+from ngif_serve.engine.contract import OUTPUTS, SDF_ONLY_OUTPUTS
 from ngif_train.model.neural_gif import NeuralGIF
 
 

@@ -7,8 +7,8 @@ import numpy as np
 import onnx
 import onnxruntime as ort
 
-from ngif_serve.contract import contract_metadata
-from ngif_serve.integrity import integrity_metadata
+from ngif_serve.engine.contract import contract_metadata
+from ngif_serve.engine.integrity import integrity_metadata
 from ngif_train import __version__
 from ngif_train.body.smpl_tree import JOINT_NAMES
 from ngif_train.model.checkpoint import Checkpoint
@@ -40,7 +40,7 @@ def graph_metadata(checkpoint: Checkpoint, checkpoint_path: Path, outputs: tuple
 
 def verification_metadata(model: onnx.ModelProto, checkpoint: Checkpoint) -> dict[str, str]:
     """The graph's digest and its outputs (onnxruntime) at the reference inputs, for the server to
-    check at load (keys and inputs: `ngif_serve.integrity`)."""
+    check at load (keys and inputs: `ngif_serve.engine.integrity`)."""
     session = ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
     names = [o.name for o in session.get_outputs()]
 

@@ -10,8 +10,8 @@ import torch
 
 from ngif_export.graph import ServingGraph
 from ngif_export.metadata import graph_metadata, set_metadata, verification_metadata
-from ngif_serve.atomic import atomic_path, remove_stale_temporaries_of
-from ngif_serve.contract import INPUTS, dynamic_axes
+from ngif_serve.engine.atomic import atomic_path, remove_stale_temporaries_of
+from ngif_serve.engine.contract import INPUTS, dynamic_axes
 from ngif_train.model.checkpoint import Checkpoint
 
 DEFAULT_OPSET = 17

@@ -8,7 +8,7 @@ import onnxruntime as ort
 import torch
 
 from ngif_export.graph import ServingGraph
-from ngif_serve.contract import INPUTS
+from ngif_serve.engine.contract import INPUTS
 from ngif_train.body.skinning import blend_transforms
 from ngif_train.errors import NgifError
 from ngif_train.model.checkpoint import Checkpoint

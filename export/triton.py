@@ -12,7 +12,7 @@ from pathlib import Path
 
 import onnx
 
-from ngif_serve.atomic import atomic_write_text
+from ngif_serve.engine.atomic import atomic_write_text
 
 MODEL_NAME = "ngif"
 _TYPES = {onnx.TensorProto.FLOAT: "TYPE_FP32", onnx.TensorProto.INT64: "TYPE_INT64"}

@@ -15,18 +15,18 @@ from pathlib import Path
 import numpy as np
 import ray
 
-from ngif_serve.atomic import atomic_write_bytes
+from ngif_serve.api.settings import Settings, default_model_path
 from ngif_serve.cli import OneLineErrorParser, bounded_type
-from ngif_serve.meshing import Mesh
-from ngif_serve.model_file import ModelError, read_model
-from ngif_serve.motion import Motion, MotionError
-from ngif_serve.motion_file import read_motion
-from ngif_serve.pipeline import Meshing, Surface
-from ngif_serve.runtime import Body, load_runtime
-from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
-from ngif_serve.sequence import DEFAULT_RESOLUTION, frame_surface, motion_glb
-from ngif_serve.settings import Settings, default_model_path
-from ngif_serve.timing import Deadline
+from ngif_serve.engine.atomic import atomic_write_bytes
+from ngif_serve.engine.limits import MAX_RESOLUTION, MIN_RESOLUTION
+from ngif_serve.engine.meshing import Mesh
+from ngif_serve.engine.model_file import ModelError, read_model
+from ngif_serve.engine.motion import Motion, MotionError
+from ngif_serve.engine.motion_file import read_motion
+from ngif_serve.engine.pipeline import Meshing, Surface
+from ngif_serve.engine.runtime import Body, load_runtime
+from ngif_serve.engine.sequence import DEFAULT_RESOLUTION, frame_surface, motion_glb
+from ngif_serve.engine.timing import Deadline
 
 
 class FrameMesher:

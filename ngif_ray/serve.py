@@ -1,4 +1,4 @@
-"""Ray Serve: the server's FastAPI app (``ngif_serve.app.create_app``) as a deployment with
+"""Ray Serve: the server's FastAPI app (``ngif_serve.api.app.create_app``) as a deployment with
 replicas, each loading the model itself (the app's lifespan) and keeping its own admission control.
 
 ``serve run ngif_ray.serve:app_builder replicas=2`` or ``serve.run(deployment(settings, 2))``; the
@@ -11,9 +11,9 @@ from fastapi import FastAPI
 from ray import serve
 from ray.serve import Application
 
-from ngif_serve.app import create_app
+from ngif_serve.api.app import create_app
+from ngif_serve.api.settings import Settings
 from ngif_serve.cli import build_parser
-from ngif_serve.settings import Settings
 
 
 def deployment(settings: Settings, replicas: int) -> Application:

@@ -9,19 +9,19 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ngif_serve.atomic import atomic_write_bytes
+from ngif_serve.api.settings import Settings, default_model_path
 from ngif_serve.cli import OneLineErrorParser, bounded_type
-from ngif_serve.cores import available_cores
-from ngif_serve.meshing import EmptySurfaceError, MeshTooLargeError
-from ngif_serve.model_file import ModelError
-from ngif_serve.motion import Motion, MotionError, frame_range
-from ngif_serve.motion_file import read_motion
-from ngif_serve.pipeline import Meshing
-from ngif_serve.runtime import load_runtime
-from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
-from ngif_serve.sequence import DEFAULT_RESOLUTION, mesh_frames, motion_glb
-from ngif_serve.settings import Settings, default_model_path
-from ngif_serve.timing import Deadline
+from ngif_serve.engine.atomic import atomic_write_bytes
+from ngif_serve.engine.cores import available_cores
+from ngif_serve.engine.limits import MAX_RESOLUTION, MIN_RESOLUTION
+from ngif_serve.engine.meshing import EmptySurfaceError, MeshTooLargeError
+from ngif_serve.engine.model_file import ModelError
+from ngif_serve.engine.motion import Motion, MotionError, frame_range
+from ngif_serve.engine.motion_file import read_motion
+from ngif_serve.engine.pipeline import Meshing
+from ngif_serve.engine.runtime import load_runtime
+from ngif_serve.engine.sequence import DEFAULT_RESOLUTION, mesh_frames, motion_glb
+from ngif_serve.engine.timing import Deadline
 
 PROG = "ngif-animate"
 

@@ -9,7 +9,7 @@ from dataclasses import fields
 from typing import Any, NoReturn
 
 from ngif_serve import __version__
-from ngif_serve.settings import Settings
+from ngif_serve.api.settings import Settings
 
 
 class OneLineErrorParser(argparse.ArgumentParser):
@@ -54,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     settings = Settings(**vars(build_parser().parse_args(argv)))
-    from ngif_serve.server import BindError, serve  # imports uvicorn and onnxruntime: not for --help
+    from ngif_serve.api.server import BindError, serve  # imports uvicorn and onnxruntime: not for --help
 
     try:
         serve(settings)

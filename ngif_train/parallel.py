@@ -7,7 +7,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from ngif_serve.atomic import remove_stale_temporaries
+from ngif_serve.engine.atomic import remove_stale_temporaries
 
 
 def run_parallel(

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from ngif_serve.model_file import read_model
-from ngif_serve.pipeline import Meshing
-from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.timing import Deadline, StageTimer
+from ngif_serve.engine.model_file import read_model
+from ngif_serve.engine.pipeline import Meshing
+from ngif_serve.engine.runtime import Body, ModelRuntime
+from ngif_serve.engine.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import evaluate_meshes
 from ngif_train.synth.motions import PRESET_NAMES, preset_pose

@@ -16,11 +16,11 @@ import pytest
 import trimesh
 from viewer_presets import viewer_presets
 
-from ngif_serve.model_file import read_model
-from ngif_serve.pipeline import Meshing
-from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.settings import default_model_path
-from ngif_serve.timing import Deadline, StageTimer
+from ngif_serve.api.settings import default_model_path
+from ngif_serve.engine.model_file import read_model
+from ngif_serve.engine.pipeline import Meshing
+from ngif_serve.engine.runtime import Body, ModelRuntime
+from ngif_serve.engine.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import component_labels, evaluate_meshes
 from ngif_train.synth.scan import body_parts

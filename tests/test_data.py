@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from ngif_serve.atomic import atomic_path
+from ngif_serve.engine.atomic import atomic_path
 from ngif_train.data.convert import convert_clothseq
 from ngif_train.data.layout import SubjectDir
 from ngif_train.data.prepare import prepare_subject

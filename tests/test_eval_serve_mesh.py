@@ -1,5 +1,5 @@
 """`ngif-eval` meshes with the server's own mesher: the same mesh for a pose from the torch model
-(`reconstruct`) and from its exported ONNX graph (`ngif_serve.pipeline.animate`), and the shared
+(`reconstruct`) and from its exported ONNX graph (`ngif_serve.engine.pipeline.animate`), and the shared
 `extract` on an exact SDF. The model is untrained (random weights, its SDF shifted to cross the box)."""
 
 import io
@@ -13,12 +13,12 @@ from scipy.spatial import cKDTree
 from smoke_run import smoke_config
 
 from ngif_export.onnx_export import export_graph
-from ngif_serve.grid import plan_grid
-from ngif_serve.model_file import read_model
-from ngif_serve.pipeline import animate, extract
-from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
-from ngif_serve.timing import Deadline, StageTimer
+from ngif_serve.engine.extraction import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
+from ngif_serve.engine.grid import plan_grid
+from ngif_serve.engine.model_file import read_model
+from ngif_serve.engine.pipeline import animate, extract
+from ngif_serve.engine.runtime import Body, ModelRuntime
+from ngif_serve.engine.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import evaluate_meshes
 from ngif_train.evaluation.reconstruct import posed_joints, reconstruct, sdf_function

@@ -30,7 +30,7 @@ from smoke_run import smoke_config
 from ngif_export.metadata import file_sha256
 from ngif_export.parity import ParityError, check_parity, parity_poses, session
 from ngif_export.triton import graph_signature, parse_config
-from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, graph_digest
+from ngif_serve.engine.integrity import DIGEST_KEY, REFERENCE_KEY, graph_digest
 from ngif_train.evaluation.reconstruct import reconstruct
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.training.trainer import open_run

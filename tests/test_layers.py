@@ -152,6 +152,28 @@ def test_the_flow_has_no_way_back(top: str, forbidden: tuple[str, ...]) -> None:
     assert not back, "\n".join(back)
 
 
+# ngif_serve's layers, lowest first: the engine (file → mesh → GLB) knows no HTTP, the api builds on it,
+# and the top-level modules (the CLIs) sit on both; nothing imports up.
+SERVE_LAYERS = ("ngif_serve.engine", "ngif_serve.api", "ngif_serve")
+
+
+def _serve_layer(module: str) -> int:
+    return next(rank for rank, layer in enumerate(SERVE_LAYERS) if module.startswith(layer))
+
+
+def test_ngif_serve_imports_only_down_engine_api_cli() -> None:
+    modules = _modules("ngif_serve")
+    edges = {
+        (module, target)
+        for module, imported in _graph("ngif_serve").items()
+        for target in imported
+        if target in modules and target != "ngif_serve"  # the package itself holds only __version__
+    }
+    assert ("ngif_serve.api.state", "ngif_serve.engine.runtime") in edges  # the parser sees the layers
+    upward = sorted(f"{a} → {b}" for a, b in edges if _serve_layer(b) > _serve_layer(a))
+    assert not upward, "ngif_serve imports up (engine → api → CLIs):\n" + "\n".join(upward)
+
+
 def test_the_checks_catch_a_cycle_and_an_upward_import() -> None:
     assert _cycle({("data", "synth"), ("synth", "data"), ("model", "body")}) == ["data", "synth", "data"]
     assert _cycle({("evaluation", "training"), ("training", "model")}) is None

@@ -13,12 +13,12 @@ import torch
 import trimesh
 
 from ngif_export.metadata import file_sha256
-from ngif_serve.contract import CHECKPOINT_KEY
-from ngif_serve.model_file import read_model
-from ngif_serve.pipeline import Meshing
-from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.settings import default_model_path
-from ngif_serve.timing import Deadline, StageTimer
+from ngif_serve.api.settings import default_model_path
+from ngif_serve.engine.contract import CHECKPOINT_KEY
+from ngif_serve.engine.model_file import read_model
+from ngif_serve.engine.pipeline import Meshing
+from ngif_serve.engine.runtime import Body, ModelRuntime
+from ngif_serve.engine.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import evaluate_meshes
 from ngif_train.model.checkpoint import load_checkpoint

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from ngif_serve.atomic import atomic_write_bytes, atomic_write_text
+from ngif_serve.engine.atomic import atomic_write_bytes, atomic_write_text
 from ngif_train.body.body_model import BodyModel
 from ngif_train.body.skeleton import SkeletonData
 from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS, POSE_DIM

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ngif_serve.atomic import atomic_write_bytes
+from ngif_serve.engine.atomic import atomic_write_bytes
 from ngif_train.data.layout import npz_bytes, read_npz
 from ngif_train.errors import DataError
 

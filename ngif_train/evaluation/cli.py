@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from ngif_serve.atomic import atomic_write_bytes, atomic_write_text
+from ngif_serve.engine.atomic import atomic_write_bytes, atomic_write_text
 from ngif_train.cli_errors import run_cli
 from ngif_train.data.layout import SubjectDir
 from ngif_train.data.pose_file import read_pose_file

@@ -1,6 +1,6 @@
 """Evaluate trained models on held-out frames: mesh each frame, score it against its scan, tabulate.
 
-Meshes come from `reconstruct`, which runs the server's own mesher (`ngif_serve.pipeline.extract`:
+Meshes come from `reconstruct`, which runs the server's own mesher (`ngif_serve.engine.pipeline.extract`:
 the posed joints' grid at `resolution` cells along its longest side, the narrow band with the
 server's default bounds, marching cubes at level 0) on the torch model; a frame without surface
 scores as an empty mesh. Metrics from `ngif_train.evaluation.metrics`.
@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ngif_serve.atomic import atomic_write_bytes
-from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
+from ngif_serve.engine.atomic import atomic_write_bytes
+from ngif_serve.engine.extraction import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
 from ngif_train.data.layout import SubjectDir
 from ngif_train.evaluation.metrics import MeshMetrics, evaluate_meshes
 from ngif_train.evaluation.reconstruct import Reconstruction, reconstruct
@@ -39,7 +39,7 @@ class EvalSettings:
     """How meshes are made and scored."""
 
     resolution: int = 256
-    lipschitz: float = BAND_LIPSCHITZ  # the server's narrow-band bounds (ngif_serve.settings)
+    lipschitz: float = BAND_LIPSCHITZ  # the server's narrow-band bounds (ngif_serve.engine.extraction)
     fine_lipschitz: float = FINE_BAND_LIPSCHITZ
     fscore_threshold: float = 0.01
     n_surface: int = 100_000

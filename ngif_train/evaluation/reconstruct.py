@@ -1,4 +1,4 @@
-"""A posed mesh from a trained model, made by the server's own mesher (`ngif_serve.pipeline.extract`):
+"""A posed mesh from a trained model, made by the server's own mesher (`ngif_serve.engine.pipeline.extract`):
 the grid box from the posed joints, the narrow-band SDF, marching cubes, f_norm's vertex normals.
 Only the SDF and normals callables are torch."""
 
@@ -11,11 +11,10 @@ import numpy as np
 import torch
 import trimesh
 
-from ngif_serve.extraction import SdfFn
-from ngif_serve.grid import plan_grid
-from ngif_serve.meshing import EmptySurfaceError
-from ngif_serve.pipeline import extract
-from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
+from ngif_serve.engine.extraction import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ, SdfFn
+from ngif_serve.engine.grid import plan_grid
+from ngif_serve.engine.meshing import EmptySurfaceError
+from ngif_serve.engine.pipeline import extract
 from ngif_train.model.checkpoint import CheckpointInfo
 from ngif_train.model.neural_gif import NeuralGIF
 

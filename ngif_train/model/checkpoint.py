@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ngif_serve.atomic import atomic_write_bytes
+from ngif_serve.engine.atomic import atomic_write_bytes
 from ngif_train.body.skeleton import SkeletonData
 from ngif_train.errors import NgifError
 from ngif_train.model.config import ConfigError, ModelConfig, from_dict

@@ -4,7 +4,7 @@ import csv
 import io
 from pathlib import Path
 
-from ngif_serve.atomic import atomic_path, atomic_write_text
+from ngif_serve.engine.atomic import atomic_path, atomic_write_text
 from ngif_train.training.config import LossWeights
 
 TERMS = tuple(LossWeights.__dataclass_fields__)

@@ -19,7 +19,7 @@ import torch
 from tqdm import tqdm
 
 import ngif_train
-from ngif_serve.atomic import atomic_write_text
+from ngif_serve.engine.atomic import atomic_write_text
 from ngif_train.errors import NgifError
 from ngif_train.model.checkpoint import Checkpoint, CheckpointInfo, load_checkpoint, save_checkpoint
 from ngif_train.model.config import from_dict, to_dict

@@ -17,7 +17,7 @@ from matplotlib.collections import PolyCollection
 from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 
-from ngif_serve.atomic import atomic_path
+from ngif_serve.engine.atomic import atomic_path
 
 BACKGROUND = "#f4f4f0"
 PALETTE = ("#c9a27e", "#7ea3c9", "#8fc17e", "#c97e8f", "#b28fc9")

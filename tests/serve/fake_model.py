@@ -1,5 +1,5 @@
 """A fake ngif model built with ``onnx.helper`` (no torch) from the export contract
-(``ngif_serve.contract``: names, shapes, metadata) and the real SMPL tree (``smpl_tree``).
+(``ngif_serve.engine.contract``: names, shapes, metadata) and the real SMPL tree (``smpl_tree``).
 
 The body is a smooth union of capsules between the posed joints of an SMPL-like skeleton
 (with end sites for the head, fingers and toes; the finger plates are thin, 1.2 cm). Joints
@@ -21,8 +21,8 @@ import onnx
 import onnxruntime as ort
 from onnx import TensorProto, helper, numpy_helper
 
-from ngif_serve.contract import INPUTS, OUTPUTS, contract_metadata
-from ngif_serve.integrity import integrity_metadata
+from ngif_serve.engine.contract import INPUTS, OUTPUTS, contract_metadata
+from ngif_serve.engine.integrity import integrity_metadata
 from ngif_train.body.smpl_tree import JOINT_NAMES, NUM_JOINTS, PARENTS
 
 REST = [

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from motions import json_motion, npz_motion
 
-from ngif_serve.motion import MotionError, frame_range
-from ngif_serve.motion_file import read_motion
+from ngif_serve.engine.motion import MotionError, frame_range
+from ngif_serve.engine.motion_file import read_motion
 
 FRAMES = 3
 

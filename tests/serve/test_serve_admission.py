@@ -12,7 +12,7 @@ import pytest
 from fake_model import POSES
 from serve_helpers import Reply, ServerProcess, animate, call
 
-from ngif_serve.admission import Admission, OverloadedError
+from ngif_serve.api.admission import Admission, OverloadedError
 
 
 def in_background(port: int, resolution: int) -> tuple[threading.Thread, list[Reply]]:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from ngif_serve.cores import available_cores, cgroup_cpu_limit
+from ngif_serve.engine.cores import available_cores, cgroup_cpu_limit
 
 AFFINITY = len(os.sched_getaffinity(0))
 

@@ -12,11 +12,11 @@ from fake_model import POSES
 from serve_helpers import ServerProcess, animate, call, validate_glb
 from test_serve_extraction import components, dense_mesh, field_fn, plan_for
 
-from ngif_serve.extraction import sample_sdf
-from ngif_serve.meshing import extract_mesh
-from ngif_serve.model_file import read_model
-from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.settings import Settings, default_model_path
+from ngif_serve.api.settings import Settings, default_model_path
+from ngif_serve.engine.extraction import sample_sdf
+from ngif_serve.engine.meshing import extract_mesh
+from ngif_serve.engine.model_file import read_model
+from ngif_serve.engine.runtime import Body, ModelRuntime
 
 pytestmark = pytest.mark.slow  # the bundled model's real network on dense grids
 

@@ -11,8 +11,8 @@ from pathlib import Path
 from fake_model import POSES
 from serve_helpers import HOST, ServerProcess, animate, animate_bytes
 
-from ngif_serve.admission import Admission
-from ngif_serve.timing import ClientGoneError
+from ngif_serve.api.admission import Admission
+from ngif_serve.engine.timing import ClientGoneError
 
 SDF_QUERIES = 'ngif_network_queries_total{graph="sdf"}'
 

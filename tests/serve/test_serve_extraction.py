@@ -14,12 +14,12 @@ import pytest
 import trimesh
 from fake_model import POSES
 
-from ngif_serve.extraction import sample_sdf
-from ngif_serve.grid import GridPlan, plan_grid
-from ngif_serve.meshing import EmptySurfaceError, Mesh, extract_mesh
-from ngif_serve.model_file import read_model
-from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.settings import Settings
+from ngif_serve.api.settings import Settings
+from ngif_serve.engine.extraction import sample_sdf
+from ngif_serve.engine.grid import GridPlan, plan_grid
+from ngif_serve.engine.meshing import EmptySurfaceError, Mesh, extract_mesh
+from ngif_serve.engine.model_file import read_model
+from ngif_serve.engine.runtime import Body, ModelRuntime
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,9 @@ import onnxruntime as ort
 import pytest
 from fake_model import REST
 
-from ngif_serve.contract import OUTPUTS
-from ngif_serve.model_file import read_model
-from ngif_serve.settings import default_model_path
+from ngif_serve.api.settings import default_model_path
+from ngif_serve.engine.contract import OUTPUTS
+from ngif_serve.engine.model_file import read_model
 
 
 @pytest.fixture(scope="module")

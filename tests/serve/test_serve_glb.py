@@ -9,8 +9,8 @@ import numpy as np
 import trimesh
 from serve_helpers import validate_glb
 
-from ngif_serve.glb import encode_glb
-from ngif_serve.meshing import unit_normals
+from ngif_serve.engine.glb import encode_glb
+from ngif_serve.engine.meshing import unit_normals
 
 
 def tetra() -> tuple[np.ndarray, np.ndarray, np.ndarray]:

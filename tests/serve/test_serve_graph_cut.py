@@ -11,8 +11,8 @@ import pytest
 from fake_model import build_fake_model, write_fake_model
 from serve_helpers import without_metadata
 
-from ngif_serve.graph_cut import prune_to_outputs
-from ngif_serve.model_file import ModelError, read_model
+from ngif_serve.engine.graph_cut import prune_to_outputs
+from ngif_serve.engine.model_file import ModelError, read_model
 
 FEED = {
     "pose": np.full(72, 0.1, np.float32),

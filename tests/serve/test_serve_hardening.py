@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from serve_helpers import HOST, ServerProcess, call
 
-from ngif_serve.metrics import KNOWN_METHODS
-from ngif_serve.static_files import is_viewer_file
+from ngif_serve.api.prometheus import KNOWN_METHODS
+from ngif_serve.api.static_files import is_viewer_file
 
 
 def send_raw(port: int, data: bytes, read: bool = True) -> bytes:

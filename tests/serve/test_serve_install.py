@@ -16,8 +16,8 @@ from fake_model import POSES
 from packaging.specifiers import SpecifierSet
 from serve_helpers import REPO, ServerProcess, animate
 
+from ngif_serve.api.settings import Settings
 from ngif_serve.cli import build_parser
-from ngif_serve.settings import Settings
 
 DOCKERFILE = (REPO / "Dockerfile").read_text()
 RUNTIME_STAGE = DOCKERFILE.split("AS viewer", 1)[1].split("\nFROM ", 1)[1]

@@ -9,7 +9,7 @@ from pathlib import Path
 from fake_model import POSES
 from serve_helpers import ServerProcess, animate, call, flip_weight_bytes, readiness, without_metadata
 
-from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY
+from ngif_serve.engine.integrity import DIGEST_KEY, REFERENCE_KEY
 
 
 def serve(model: Path, tmp_path: Path) -> tuple[ServerProcess, dict]:

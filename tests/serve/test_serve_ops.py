@@ -13,8 +13,8 @@ import pytest
 from fake_model import build_fake_model
 from serve_helpers import HOST, REPO, ServerProcess, call
 
+from ngif_serve.api.settings import Settings
 from ngif_serve.cli import build_parser
-from ngif_serve.settings import Settings
 
 
 def test_live_and_ready(server: ServerProcess) -> None:
@@ -27,8 +27,8 @@ def test_routes_read_the_state_through_a_dependency_tests_can_override(fake_mode
     through ``app.dependency_overrides`` is the one the routes answer from."""
     from fastapi.testclient import TestClient
 
-    from ngif_serve.app import create_app
-    from ngif_serve.state import ServerState, server_state
+    from ngif_serve.api.app import create_app
+    from ngif_serve.api.state import ServerState, server_state
 
     settings = Settings(model=fake_model)
     app = create_app(settings)
@@ -177,10 +177,10 @@ for m in pkgutil.walk_packages(ngif_serve.__path__, "ngif_serve."):
     if m.name != "ngif_serve.__main__":
         importlib.import_module(m.name)
 from pathlib import Path
-from ngif_serve.app import create_app
+from ngif_serve.api.app import create_app
 from ngif_serve.cli import build_parser
-from ngif_serve.settings import Settings
-from ngif_serve.state import ServerState
+from ngif_serve.api.settings import Settings
+from ngif_serve.api.state import ServerState
 state = ServerState(Settings(model=Path({str(fake_model)!r}), warmup_resolution=32))
 state.load_model()
 assert state.ready, state.reason()

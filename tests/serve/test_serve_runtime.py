@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from fake_model import POSES
 
-from ngif_serve.graph_cut import prune_to_outputs
-from ngif_serve.model_file import read_model
-from ngif_serve.runtime import MIN_SPLIT, Body, GraphSession, ModelRuntime, session_options
-from ngif_serve.timing import DeadlineExceededError
+from ngif_serve.engine.graph_cut import prune_to_outputs
+from ngif_serve.engine.model_file import read_model
+from ngif_serve.engine.runtime import MIN_SPLIT, Body, GraphSession, ModelRuntime, session_options
+from ngif_serve.engine.timing import DeadlineExceededError
 
 BODY = Body.of(POSES["walk"], [0.0] * 10, [0.0] * 3)
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-from ngif_serve.animated_glb import encode_animated_glb
-from ngif_serve.meshing import EmptySurfaceError, MeshTooLargeError
-from ngif_serve.motion import Motion
-from ngif_serve.pipeline import Meshing, Surface
-from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.timing import Deadline, StageTimer
+from ngif_serve.engine.animated_glb import encode_animated_glb
+from ngif_serve.engine.meshing import EmptySurfaceError, MeshTooLargeError
+from ngif_serve.engine.motion import Motion
+from ngif_serve.engine.pipeline import Meshing, Surface
+from ngif_serve.engine.runtime import Body, ModelRuntime
+from ngif_serve.engine.timing import Deadline, StageTimer
 
 DEFAULT_RESOLUTION = 128  # a motion's many meshes: a quarter of the queries of /animate's 256
 

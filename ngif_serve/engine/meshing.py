@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from skimage.measure import marching_cubes
 
-from ngif_serve.grid import GridPlan
+from ngif_serve.engine.grid import GridPlan
 
 
 class EmptySurfaceError(Exception):

@@ -1,5 +1,5 @@
 """Reading an ngif ``.onnx`` file and checking it against the export contract (and, where the
-metadata records them, its digest and reference outputs: ``ngif_serve.integrity``)."""
+metadata records them, its digest and reference outputs: ``ngif_serve.engine.integrity``)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from typing import Any
 
 import onnx
 
-from ngif_serve.contract import (
+from ngif_serve.engine.contract import (
     BOUNDS_MARGIN_KEY,
     DEFAULT_BETAS_KEY,
     FORMAT,
@@ -25,7 +25,7 @@ from ngif_serve.contract import (
     REQUIRED_KEYS,
     VERSION_KEY,
 )
-from ngif_serve.integrity import DIGEST_KEY, REFERENCE_KEY, Run, digest_problem, reference_problem
+from ngif_serve.engine.integrity import DIGEST_KEY, REFERENCE_KEY, Run, digest_problem, reference_problem
 
 
 class ModelError(Exception):

@@ -11,12 +11,12 @@ from typing import TypeVar
 
 from fastapi import Request
 
-from ngif_serve.admission import OverloadedError
-from ngif_serve.errors import ApiError
-from ngif_serve.meshing import EmptySurfaceError, MeshTooLargeError
-from ngif_serve.runtime import ModelRuntime
-from ngif_serve.state import ServerState
-from ngif_serve.timing import Deadline, DeadlineExceededError, StageTimer
+from ngif_serve.api.admission import OverloadedError
+from ngif_serve.api.errors import ApiError
+from ngif_serve.api.state import ServerState
+from ngif_serve.engine.meshing import EmptySurfaceError, MeshTooLargeError
+from ngif_serve.engine.runtime import ModelRuntime
+from ngif_serve.engine.timing import Deadline, DeadlineExceededError, StageTimer
 
 T = TypeVar("T")
 Work = Callable[[ModelRuntime, Deadline, StageTimer], T]

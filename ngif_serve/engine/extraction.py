@@ -23,8 +23,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ngif_serve.grid import GridPlan
+from ngif_serve.engine.grid import GridPlan
 
+# The narrow band's gradient bounds: the server's defaults (--band-lipschitz), what ngif-eval meshes with.
+BAND_LIPSCHITZ = 2.0
+FINE_BAND_LIPSCHITZ = 1.0
 STEEP_SLOPE = 1.2  # finest level: steeper parent cells keep the coarse bound (module docstring)
 SdfFn = Callable[[np.ndarray], np.ndarray]  # float32 [M,3] world points → float32 [M]
 CORNERS = np.array([(i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=np.int64)

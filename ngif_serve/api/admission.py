@@ -15,7 +15,7 @@ import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-from ngif_serve.timing import ClientGoneError, DeadlineExceededError
+from ngif_serve.engine.timing import ClientGoneError, DeadlineExceededError
 
 
 class OverloadedError(Exception):

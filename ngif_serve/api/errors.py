@@ -12,7 +12,7 @@ from pydantic import ValidationError
 from starlette.exceptions import HTTPException
 from starlette.requests import ClientDisconnect
 
-from ngif_serve.timing import ClientGoneError
+from ngif_serve.engine.timing import ClientGoneError
 
 log = logging.getLogger("ngif_serve")
 MAX_DETAILS = 20

@@ -17,8 +17,8 @@ import numpy as np
 import onnx
 import onnxruntime as ort
 
-from ngif_serve.graph_cut import prune_to_outputs
-from ngif_serve.model_file import ModelInfo, check_reference, read_model
+from ngif_serve.engine.graph_cut import prune_to_outputs
+from ngif_serve.engine.model_file import ModelInfo, check_reference, read_model
 
 
 @dataclass(frozen=True)

@@ -11,11 +11,11 @@ from types import FrameType
 
 import uvicorn
 
-from ngif_serve.app import create_app
-from ngif_serve.connections import BoundedH11Protocol
-from ngif_serve.logs import log_config
-from ngif_serve.settings import Settings
-from ngif_serve.state import ServerState
+from ngif_serve.api.app import create_app
+from ngif_serve.api.connections import BoundedH11Protocol
+from ngif_serve.api.logs import log_config
+from ngif_serve.api.settings import Settings
+from ngif_serve.api.state import ServerState
 
 log = logging.getLogger("ngif_serve")
 

@@ -6,7 +6,7 @@ import asyncio
 
 from fastapi import Request
 
-from ngif_serve.errors import ApiError
+from ngif_serve.api.errors import ApiError
 
 
 async def read_body(request: Request, limit: int, timeout: float) -> bytes:

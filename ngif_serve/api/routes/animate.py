@@ -7,15 +7,15 @@ from typing import Any
 from fastapi import APIRouter, Request, Response
 from pydantic import ValidationError
 
-from ngif_serve.admitted import resolution_cost, run_admitted
-from ngif_serve.errors import ApiError, invalid_body
-from ngif_serve.glb import MEDIA_TYPE
-from ngif_serve.pipeline import Animation, animate
-from ngif_serve.request_body import read_body
-from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.schemas import AnimateRequest, request_schema
-from ngif_serve.state import AppState
-from ngif_serve.timing import Deadline, StageTimer
+from ngif_serve.api.admitted import resolution_cost, run_admitted
+from ngif_serve.api.errors import ApiError, invalid_body
+from ngif_serve.api.request_body import read_body
+from ngif_serve.api.schemas import AnimateRequest, request_schema
+from ngif_serve.api.state import AppState
+from ngif_serve.engine.glb import MEDIA_TYPE
+from ngif_serve.engine.pipeline import Animation, animate
+from ngif_serve.engine.runtime import Body, ModelRuntime
+from ngif_serve.engine.timing import Deadline, StageTimer
 
 _ERRORS = {
     400: "Body is not JSON (`invalid_json`). A request that is not HTTP/1.1 (a malformed request line "

@@ -10,8 +10,8 @@ import uuid
 from starlette.datastructures import Headers, MutableHeaders
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from ngif_serve.logs import request_id
-from ngif_serve.metrics import UNMATCHED_ROUTE, Metrics
+from ngif_serve.api.logs import request_id
+from ngif_serve.api.prometheus import UNMATCHED_ROUTE, Metrics
 
 log = logging.getLogger("ngif_serve.access")
 _VALID_ID = re.compile(r"[A-Za-z0-9._-]{1,64}")

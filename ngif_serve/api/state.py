@@ -9,13 +9,13 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
-from ngif_serve.admission import Admission
-from ngif_serve.metrics import Metrics
-from ngif_serve.model_file import ModelError
-from ngif_serve.pipeline import animate
-from ngif_serve.runtime import Body, ModelRuntime, load_runtime
-from ngif_serve.settings import Settings
-from ngif_serve.timing import Deadline, StageTimer
+from ngif_serve.api.admission import Admission
+from ngif_serve.api.prometheus import Metrics
+from ngif_serve.api.settings import Settings
+from ngif_serve.engine.model_file import ModelError
+from ngif_serve.engine.pipeline import animate
+from ngif_serve.engine.runtime import Body, ModelRuntime, load_runtime
+from ngif_serve.engine.timing import Deadline, StageTimer
 
 log = logging.getLogger("ngif_serve")
 

@@ -13,13 +13,12 @@ from typing import Literal
 
 import numpy as np
 
-from ngif_serve.extraction import SdfFn, sample_sdf
-from ngif_serve.glb import encode_glb
-from ngif_serve.grid import GridPlan, plan_grid
-from ngif_serve.meshing import Mesh, MeshTooLargeError, extract_mesh, mesh_vertex_normals, unit_normals
-from ngif_serve.runtime import Body, ModelRuntime
-from ngif_serve.settings import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
-from ngif_serve.timing import Deadline, StageTimer
+from ngif_serve.engine.extraction import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ, SdfFn, sample_sdf
+from ngif_serve.engine.glb import encode_glb
+from ngif_serve.engine.grid import GridPlan, plan_grid
+from ngif_serve.engine.meshing import Mesh, MeshTooLargeError, extract_mesh, mesh_vertex_normals, unit_normals
+from ngif_serve.engine.runtime import Body, ModelRuntime
+from ngif_serve.engine.timing import Deadline, StageTimer
 
 NormalsMode = Literal["network", "mesh"]
 NormalsFn = Callable[[np.ndarray], np.ndarray]  # float32 [V,3] vertices → [V,3] normals (any length)

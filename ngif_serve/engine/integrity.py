@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import onnx
 
-from ngif_serve.contract import DIGEST_KEY, INPUTS, REFERENCE_KEY
+from ngif_serve.engine.contract import DIGEST_KEY, INPUTS, REFERENCE_KEY
 
 CHECKED = {"sdf": 1e-4, "normals": 1e-3}  # output → tolerance (metres; unit-vector components)
 LATTICE = (0.25, 0.5, 0.75)  # reference points per axis, as fractions of the posed joints' box

@@ -12,14 +12,14 @@ from fastapi import FastAPI
 from fastapi.responses import FileResponse
 
 from ngif_serve import __version__
-from ngif_serve.api_animate import animate_router
-from ngif_serve.api_ops import router as ops_router
-from ngif_serve.api_sequence import router as sequence_router
-from ngif_serve.errors import install_error_handlers
-from ngif_serve.middleware import RequestContextMiddleware
-from ngif_serve.settings import Settings
-from ngif_serve.state import ServerState
-from ngif_serve.static_files import ViewerFiles
+from ngif_serve.api.errors import install_error_handlers
+from ngif_serve.api.middleware import RequestContextMiddleware
+from ngif_serve.api.routes.animate import animate_router
+from ngif_serve.api.routes.ops import router as ops_router
+from ngif_serve.api.routes.sequence import router as sequence_router
+from ngif_serve.api.settings import Settings
+from ngif_serve.api.state import ServerState
+from ngif_serve.api.static_files import ViewerFiles
 
 STATIC_DIR = Path(str(files("ngif_serve") / "static"))
 

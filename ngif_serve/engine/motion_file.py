@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ngif_serve.motion import Motion, MotionError
+from ngif_serve.engine.motion import Motion, MotionError
 
 # poses row width → (name, the source joint of each of SMPL's 24 joints)
 LAYOUTS: dict[int, tuple[str, tuple[int, ...]]] = {

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ngif_serve.runtime import Body
-from ngif_serve.schemas import BETA_LIMIT, POSE_LIMIT, TRANSL_LIMIT
+from ngif_serve.engine.limits import BETA_LIMIT, POSE_LIMIT, TRANSL_LIMIT
+from ngif_serve.engine.runtime import Body
 
 MAX_FPS = 1000.0
 

@@ -9,10 +9,10 @@ from typing import Any
 from fastapi import APIRouter, Response
 from fastapi.responses import JSONResponse
 
-from ngif_serve.contract import INPUTS, OUTPUTS
-from ngif_serve.errors import ApiError
-from ngif_serve.metrics import CONTENT_TYPE
-from ngif_serve.state import AppState
+from ngif_serve.api.errors import ApiError
+from ngif_serve.api.prometheus import CONTENT_TYPE
+from ngif_serve.api.state import AppState
+from ngif_serve.engine.contract import INPUTS, OUTPUTS
 
 router = APIRouter()
 MODEL_NAME = "ngif"

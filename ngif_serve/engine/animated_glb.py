@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ngif_serve.glb import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, MATERIAL, UINT32, pack_glb
-from ngif_serve.pipeline import Surface
+from ngif_serve.engine.glb import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, MATERIAL, UINT32, pack_glb
+from ngif_serve.engine.pipeline import Surface
 
 BYTE, USHORT = 5120, 5123
 _QUANTIZATION = "KHR_mesh_quantization"

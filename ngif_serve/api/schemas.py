@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter, WithJsonSchema
 
-POSE_LIMIT = 2 * math.pi  # radians per axis-angle component
-BETA_LIMIT = 5.0
-TRANSL_LIMIT = 10.0  # metres
-MIN_RESOLUTION, MAX_RESOLUTION = 32, 512  # the server's --max-resolution caps further (default 256)
+from ngif_serve.engine.limits import BETA_LIMIT, MAX_RESOLUTION, MIN_RESOLUTION, POSE_LIMIT, TRANSL_LIMIT
+
 DEFAULT_RESOLUTION = 256  # or the server's cap when that is lower
 
 

@@ -6,19 +6,19 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request, Response
 
-from ngif_serve.admitted import resolution_cost, run_admitted
-from ngif_serve.api_animate import ERROR_SCHEMA, check_resolution
-from ngif_serve.errors import ApiError
-from ngif_serve.glb import MEDIA_TYPE
-from ngif_serve.motion import MAX_FPS, Motion, MotionError, frame_range
-from ngif_serve.motion_file import read_motion
-from ngif_serve.pipeline import Meshing
-from ngif_serve.request_body import read_body
-from ngif_serve.runtime import ModelRuntime
-from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
-from ngif_serve.sequence import DEFAULT_RESOLUTION, mesh_frames, motion_glb
-from ngif_serve.state import AppState
-from ngif_serve.timing import Deadline, StageTimer
+from ngif_serve.api.admitted import resolution_cost, run_admitted
+from ngif_serve.api.errors import ApiError
+from ngif_serve.api.request_body import read_body
+from ngif_serve.api.routes.animate import ERROR_SCHEMA, check_resolution
+from ngif_serve.api.state import AppState
+from ngif_serve.engine.glb import MEDIA_TYPE
+from ngif_serve.engine.limits import MAX_RESOLUTION, MIN_RESOLUTION
+from ngif_serve.engine.motion import MAX_FPS, Motion, MotionError, frame_range
+from ngif_serve.engine.motion_file import read_motion
+from ngif_serve.engine.pipeline import Meshing
+from ngif_serve.engine.runtime import ModelRuntime
+from ngif_serve.engine.sequence import DEFAULT_RESOLUTION, mesh_frames, motion_glb
+from ngif_serve.engine.timing import Deadline, StageTimer
 
 _ERRORS = {
     408: "Body not received within --body-timeout-s (`body_timeout`).",

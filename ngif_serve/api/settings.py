@@ -7,13 +7,9 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
-from ngif_serve.cores import available_cores
-from ngif_serve.extraction import STEEP_SLOPE
-from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
-
-# The narrow band's gradient bounds (ngif_serve.extraction), also what ngif-eval meshes with.
-BAND_LIPSCHITZ = 2.0
-FINE_BAND_LIPSCHITZ = 1.0
+from ngif_serve.engine.cores import available_cores
+from ngif_serve.engine.extraction import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ, STEEP_SLOPE
+from ngif_serve.engine.limits import MAX_RESOLUTION, MIN_RESOLUTION
 
 
 def default_model_path() -> Path:

@@ -1,0 +1,1 @@
+"""The HTTP service over the engine: app factory, routes, schemas, errors, middleware, admission, settings."""
