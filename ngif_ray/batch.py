@@ -1,7 +1,8 @@
 """Ray Data: the frames of many motion files meshed across a cluster's workers, one onnxruntime
 session set per actor, then one GLB per motion written atomically: the bytes ``ngif-animate`` writes.
 
-``python -m ngif_ray.batch MOTION… --out-dir DIR [--model M] [--resolution R] [--workers N]``
+``python -m ngif_ray.batch MOTION… --out-dir DIR [--model M] [--resolution R] [--workers N]
+[--every K] [--frames A:B] [--up y|z]`` (the last three as ``ngif-animate``'s)
 """
 
 from __future__ import annotations
@@ -15,18 +16,20 @@ from pathlib import Path
 import numpy as np
 import ray
 
+from ngif_serve.animate_cli import add_motion_options
 from ngif_serve.atomic import atomic_write_bytes
 from ngif_serve.cli import OneLineErrorParser, bounded_type
 from ngif_serve.meshing import Mesh
-from ngif_serve.model_file import ModelError, read_model
-from ngif_serve.motion import Motion, MotionError
-from ngif_serve.motion_file import read_motion
+from ngif_serve.model_file import ModelError
+from ngif_serve.motion import Motion, MotionError, UpAxis
+from ngif_serve.motion_file import load_motion
 from ngif_serve.pipeline import Meshing, Surface
 from ngif_serve.runtime import Body, load_runtime
 from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
 from ngif_serve.sequence import DEFAULT_RESOLUTION, frame_surface, motion_glb
 from ngif_serve.settings import Settings, default_model_path
 from ngif_serve.timing import Deadline
+from ngif_serve.up_axis import in_model_frame
 
 
 class FrameMesher:
@@ -60,7 +63,8 @@ class FrameMesher:
 
 @dataclass(frozen=True)
 class BatchJob:
-    """Motion files to animate, into ``out_dir`` (one ``NAME.glb`` per ``NAME.npz|json``)."""
+    """Motion files to animate, into ``out_dir`` (one ``NAME.glb`` per ``NAME.npz|json``); ``frames``,
+    ``every`` and ``up`` as ``load_motion`` takes them, for every file."""
 
     motions: list[Path]
     out_dir: Path
@@ -68,6 +72,8 @@ class BatchJob:
     resolution: int = DEFAULT_RESOLUTION
     workers: int = 1
     every: int = 1
+    frames: tuple[int, int | None] = (0, None)
+    up: UpAxis | None = None
 
     def outputs(self) -> list[Path]:
         return [self.out_dir / f"{path.stem}.glb" for path in self.motions]
@@ -90,8 +96,12 @@ def run_batch(job: BatchJob) -> list[Path]:
     stems = [path.stem for path in job.motions]
     if len(set(stems)) != len(stems):
         raise MotionError("two motion files have the same name; their GLBs would collide")
-    motions = {str(path): read_motion(path.read_bytes()).selected(every=job.every) for path in job.motions}
-    _, info = read_model(job.model)
+    runtime = load_runtime(job.model, 1, Settings().chunk_points)  # the rest pelvis of z-up motions
+    info = runtime.info
+    motions = {
+        str(path): in_model_frame(load_motion(path, job.frames, job.every, job.up), runtime)
+        for path in job.motions
+    }
     frames = ray.data.from_items(
         _frame_rows(motions, info.default_betas), override_num_blocks=job.workers * 4
     )
@@ -125,9 +135,18 @@ def main(argv: list[str] | None = None) -> int:
         "--resolution", type=bounded_type(int, MIN_RESOLUTION, MAX_RESOLUTION), default=DEFAULT_RESOLUTION
     )
     parser.add_argument("--workers", type=bounded_type(int, 1, None), default=1, help="meshing actors")
-    parser.add_argument("--every", type=bounded_type(int, 1, None), default=1, help="keep every K-th frame")
+    add_motion_options(parser)
     args = parser.parse_args(argv)
-    job = BatchJob(args.motions, args.out_dir, args.model, args.resolution, args.workers, args.every)
+    job = BatchJob(
+        args.motions,
+        args.out_dir,
+        args.model,
+        args.resolution,
+        args.workers,
+        every=args.every,
+        frames=args.frames,
+        up=args.up,
+    )
     try:
         for path in run_batch(job):
             print(path)

@@ -14,8 +14,8 @@ from ngif_serve.cli import OneLineErrorParser, bounded_type
 from ngif_serve.cores import available_cores
 from ngif_serve.meshing import EmptySurfaceError, MeshTooLargeError
 from ngif_serve.model_file import ModelError
-from ngif_serve.motion import Motion, MotionError, frame_range
-from ngif_serve.motion_file import read_motion
+from ngif_serve.motion import UP_AXES, Motion, MotionError, frame_range
+from ngif_serve.motion_file import load_motion
 from ngif_serve.pipeline import Meshing
 from ngif_serve.runtime import load_runtime
 from ngif_serve.schemas import MAX_RESOLUTION, MIN_RESOLUTION
@@ -31,6 +31,19 @@ def _frames(text: str) -> tuple[int, int | None]:
         return frame_range(text)
     except MotionError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_motion_options(parser: argparse.ArgumentParser) -> None:
+    """``--every``, ``--frames`` and ``--up``: which frames of a motion file, and its up axis
+    (``ngif-animate`` and ``ngif_ray.batch``; the arguments of ``load_motion``)."""
+    parser.add_argument("--every", type=bounded_type(int, 1, None), default=1, help="keep every K-th frame")
+    parser.add_argument("--frames", type=_frames, default=(0, None), help="frames A:B (B excluded)")
+    parser.add_argument(
+        "--up",
+        choices=UP_AXES,
+        default=None,
+        help="the motion's up axis (default: z for an .npz, as AMASS; for JSON its 'up' key, else y)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,8 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULT_RESOLUTION,
         help="grid cells along the longest side of each frame's body box",
     )
-    parser.add_argument("--every", type=bounded_type(int, 1, None), default=1, help="keep every K-th frame")
-    parser.add_argument("--frames", type=_frames, default=(0, None), help="frames A:B (B excluded)")
+    add_motion_options(parser)
     parser.add_argument(
         "--threads",
         type=bounded_type(int, 1, None),
@@ -64,11 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def animate_file(args: argparse.Namespace) -> tuple[Motion, int]:
     """Write the GLB of ``args.motion``; returns the motion animated and the GLB's size in bytes."""
-    try:
-        data = args.motion.read_bytes()
-    except OSError as exc:
-        raise MotionError(f"cannot read {args.motion}: {exc.strerror}") from None
-    motion = read_motion(data).selected(*args.frames, args.every)
+    motion = load_motion(args.motion, args.frames, args.every, args.up)
     runtime = load_runtime(args.model, args.threads, Settings().chunk_points)
     with tqdm(total=len(motion), unit="frame", desc=args.motion.name, file=sys.stderr) as bar:
         frames = mesh_frames(

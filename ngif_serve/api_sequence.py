@@ -10,7 +10,7 @@ from ngif_serve.admitted import resolution_cost, run_admitted
 from ngif_serve.api_animate import ERROR_SCHEMA, check_resolution
 from ngif_serve.errors import ApiError
 from ngif_serve.glb import MEDIA_TYPE
-from ngif_serve.motion import MAX_FPS, Motion, MotionError, frame_range
+from ngif_serve.motion import MAX_FPS, UP_AXES, Motion, MotionError, UpAxis, frame_range
 from ngif_serve.motion_file import read_motion
 from ngif_serve.pipeline import Meshing
 from ngif_serve.request_body import read_body
@@ -47,6 +47,7 @@ _JSON_MOTION = {
             "items": {"type": "array", "minItems": 3, "maxItems": 3, "items": {"type": "number"}},
         },
         "betas": {"type": "array", "maxItems": 10, "items": {"type": "number"}},
+        "up": {"type": "string", "enum": list(UP_AXES), "default": "y"},
     },
 }
 _OPENAPI: dict[str, Any] = {
@@ -70,9 +71,9 @@ _OPENAPI: dict[str, Any] = {
 }
 
 
-def _motion(body: bytes, frames: str, every: int, max_frames: int) -> Motion:
+def _motion(body: bytes, frames: str, every: int, up: UpAxis | None, max_frames: int) -> Motion:
     try:
-        motion = read_motion(body).selected(*frame_range(frames), every)
+        motion = read_motion(body, up).selected(*frame_range(frames), every)
     except MotionError as exc:
         raise ApiError(422, "invalid_motion", str(exc)) from None
     if len(motion) > max_frames:
@@ -89,13 +90,17 @@ async def sequence_endpoint(
     ] = None,
     every: Annotated[int, Query(ge=1, le=1000, description="keep every K-th frame")] = 1,
     frames: Annotated[str, Query(max_length=24, description="frames A:B (B excluded)")] = ":",
+    up: Annotated[
+        UpAxis | None,
+        Query(description="the motion's up axis (default: z for an .npz, for JSON its 'up' key, else y)"),
+    ] = None,
 ) -> Response:
     """Mesh every frame of a motion and return them as one animated GLB."""
     settings = state.settings
     body = await read_body(request, settings.max_sequence_bytes, settings.body_timeout_s)
     grid = resolution or min(DEFAULT_RESOLUTION, settings.max_resolution)
     check_resolution(grid, settings.max_resolution)
-    motion = _motion(body, frames, every, settings.max_frames)
+    motion = _motion(body, frames, every, up, settings.max_frames)
     meshing = Meshing(grid, settings.band_lipschitz, settings.fine_band_lipschitz, settings.max_faces)
 
     def work(runtime: ModelRuntime, deadline: Deadline, timer: StageTimer) -> bytes:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -10,6 +11,8 @@ from ngif_serve.runtime import Body
 from ngif_serve.schemas import BETA_LIMIT, POSE_LIMIT, TRANSL_LIMIT
 
 MAX_FPS = 1000.0
+UpAxis = Literal["y", "z"]  # the model's world is y-up; AMASS's is z-up (``up_axis``)
+UP_AXES: tuple[str, ...] = get_args(UpAxis)
 
 
 class MotionError(ValueError):
@@ -45,17 +48,21 @@ def _padded_betas(betas: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class Motion:
     """``poses`` [N,72] SMPL axis-angle (radians), ``trans`` [N,3] metres, ``betas`` [10] (None:
-    the model's subject's), ``fps``."""
+    the model's subject's), ``fps``, and the world's ``up`` axis the poses are given in."""
 
     poses: np.ndarray
     trans: np.ndarray
     betas: np.ndarray | None
     fps: float
+    up: UpAxis = "y"
 
     @classmethod
-    def checked(cls, poses: object, trans: object | None, betas: object | None, fps: object) -> Motion:
+    def checked(
+        cls, poses: object, trans: object | None, betas: object | None, fps: object, up: object = "y"
+    ) -> Motion:
         """A motion from array-likes, or ``MotionError``: exact shapes, finite values within the
-        limits of ``POST /animate``; no ``trans``: zeros; ``betas``: up to 10, zero-padded."""
+        limits of ``POST /animate``; no ``trans``: zeros; ``betas``: up to 10, zero-padded; ``up``
+        one of ``UP_AXES``."""
         try:
             pose_array = np.asarray(poses, dtype=np.float64)
             trans_array = None if trans is None else np.asarray(trans, dtype=np.float64)
@@ -71,7 +78,9 @@ class Motion:
         checked_betas = None if beta_array is None else _padded_betas(beta_array)
         if not 0 < rate <= MAX_FPS:
             raise MotionError(f"frame rate {rate:g} is not in (0, {MAX_FPS:g}]")
-        return cls(checked_poses, checked_trans, checked_betas, rate)
+        if up not in UP_AXES:
+            raise MotionError(f"up must be {' or '.join(map(repr, UP_AXES))}, got {up!r}")
+        return cls(checked_poses, checked_trans, checked_betas, rate, up)  # type: ignore[arg-type]
 
     def __len__(self) -> int:
         return len(self.poses)
@@ -89,7 +98,7 @@ class Motion:
         poses = self.poses[picked]
         if not len(poses):
             raise MotionError(f"no frames in {start}:{'' if stop is None else stop} of {len(self)}")
-        return Motion(poses, self.trans[picked], self.betas, self.fps / every)
+        return replace(self, poses=poses, trans=self.trans[picked], fps=self.fps / every)
 
 
 def frame_range(text: str) -> tuple[int, int | None]:

@@ -11,6 +11,7 @@ from ngif_serve.motion import Motion
 from ngif_serve.pipeline import Meshing, Surface
 from ngif_serve.runtime import Body, ModelRuntime
 from ngif_serve.timing import Deadline, StageTimer
+from ngif_serve.up_axis import in_model_frame
 
 DEFAULT_RESOLUTION = 128  # a motion's many meshes: a quarter of the queries of /animate's 256
 
@@ -32,8 +33,9 @@ def mesh_frames(
     deadline: Deadline,
     done: Callable[[int], None] = _no_progress,
 ) -> list[Surface]:
-    """Every frame's surface in order, ``done(i)`` after frame ``i``; the errors of
-    ``Meshing.surface``, naming the frame."""
+    """Every frame's surface in order (a z-up motion turned y-up first), ``done(i)`` after frame
+    ``i``; the errors of ``Meshing.surface``, naming the frame."""
+    motion = in_model_frame(motion, runtime)
     surfaces = []
     for i in range(len(motion)):
         try:

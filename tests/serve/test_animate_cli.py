@@ -38,8 +38,9 @@ def motion_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def cli_glb(motion_file: Path, fake_model: Path) -> bytes:
+    """The y-up GLB of ``motion_file`` (its poses are y-up, as ``POST /animate`` takes them)."""
     out = motion_file.with_suffix(".glb")
-    run = ngif_animate(motion_file, out, "--model", fake_model, "--resolution", RESOLUTION)
+    run = ngif_animate(motion_file, out, "--model", fake_model, "--resolution", RESOLUTION, "--up", "y")
     assert run.returncode == 0, run.stderr
     assert "4 frames at 8 fps" in run.stdout and "KiB per frame" in run.stdout
     assert "4/4" in run.stderr  # the progress bar
@@ -86,6 +87,33 @@ def test_every_and_frames_select(motion_file: Path, fake_model: Path, tmp_path: 
     assert run.returncode == 0, run.stderr
     glb = AnimatedGlb(out.read_bytes())
     assert len(glb.frame_nodes) == 2 and glb.doc["asset"]["extras"]["fps"] == FPS / 2
+
+
+def test_an_amass_npz_stands_up_by_default(fake_model: Path, tmp_path: Path) -> None:
+    """Standing z-up (root +90° about x, the pelvis 0.9 m above the floor): y-up by default, as a
+    JSON motion that says ``"up": "z"``; taken as y-up (``--up y``) it lies along z."""
+    poses = arm_raise(2)
+    poses[:, 0] = np.pi / 2
+    trans = [[0.0, 0.0, 0.9]] * 2
+    (tmp_path / "z.npz").write_bytes(npz_motion(poses=poses, trans=trans, mocap_framerate=np.array(FPS)))
+    (tmp_path / "z.json").write_bytes(json_motion(poses, FPS, trans=trans, up="z"))
+    extents = {}
+    for name, extra in (("z.npz", ()), ("z.json", ()), ("z.npz", ("--up", "y"))):
+        out = tmp_path / f"{name}{''.join(extra)}.glb"
+        run = ngif_animate(tmp_path / name, out, "--model", fake_model, "--resolution", 32, *extra)
+        assert run.returncode == 0, run.stderr
+        vertices = AnimatedGlb(out.read_bytes()).frame(0).vertices
+        extents[out.name] = (np.ptp(vertices, axis=0), out.read_bytes())
+    standing, as_json, lying = extents.values()
+    assert standing[0][1] > 1.5 and standing[0][2] < 0.6, standing[0]  # the head ~1.7 m above the feet
+    assert lying[0][2] > 1.5 and lying[0][1] < 0.6, lying[0]
+    assert as_json[1] == standing[1]
+
+
+def test_bad_up_is_one_line(motion_file: Path, fake_model: Path, tmp_path: Path) -> None:
+    run = ngif_animate(motion_file, tmp_path / "o.glb", "--model", fake_model, "--up", "x")
+    assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert "--up: invalid choice: 'x'" in run.stderr
 
 
 @pytest.mark.parametrize(

@@ -53,6 +53,15 @@ def test_json_motion_and_frame_selection() -> None:
     assert read_motion(json_motion(numbered(72), 30)).betas is None  # the model's subject's
 
 
+def test_up_axis_defaults_by_format_and_is_overridden() -> None:
+    npz, json_y = npz_motion(poses=GOOD, mocap_framerate=30.0), json_motion(GOOD, 30)
+    json_z = json_motion(GOOD, 30, up="z")
+    assert [read_motion(data).up for data in (npz, json_y, json_z)] == ["z", "y", "z"]
+    assert [read_motion(data, "y").up for data in (npz, json_y, json_z)] == ["y", "y", "y"]
+    assert read_motion(json_y, "z").up == "z"
+    assert read_motion(npz).selected(1, None, 2).up == "z"
+
+
 GOOD = numbered(72)
 NAN = GOOD.copy()
 NAN[1, 5] = np.nan
@@ -78,6 +87,7 @@ BAD = {
     "JSON unknown key": (b'{"fps": 30, "poses": [], "speed": 2}', "unknown keys"),
     "JSON list": (b"[[0, 0, 0]]", "is an object"),
     "too many betas": (json_motion(GOOD, 30, betas=[0] * 11), "at most 10"),
+    "JSON unknown up": (json_motion(GOOD, 30, up="x"), "up must be 'y' or 'z', got 'x'"),
 }
 
 

@@ -38,7 +38,11 @@ def test_json_and_npz_bodies_give_the_cli_glb(
     assert from_json.headers["x-ngif-frames"] == "3" and from_json.headers["x-ngif-fps"] == "24"
     assert from_json.body == cli
     npz = npz_motion(poses=poses, mocap_framerate=np.array(24.0))
-    assert post_motion(server.port, npz, f"resolution={RESOLUTION}", OCTET).body == cli
+    assert post_motion(server.port, npz, f"resolution={RESOLUTION}&up=y", OCTET).body == cli
+    z_up = post_motion(server.port, npz, f"resolution={RESOLUTION}", OCTET).body  # AMASS's default
+    json_z = json_motion(poses, 24, up="z")
+    assert z_up != cli and post_motion(server.port, json_z, f"resolution={RESOLUTION}").body == z_up
+    assert post_motion(server.port, json_z, f"resolution={RESOLUTION}&up=y").body == cli
 
     picked = post_motion(server.port, npz, f"resolution={RESOLUTION}&every=2&frames=0:3", OCTET)
     assert picked.status == 200 and picked.headers["x-ngif-fps"] == "12"
@@ -59,6 +63,8 @@ BAD = {
     ),
     "resolution not a number": (json_motion(np.zeros((1, 72)), 30), "resolution=big", 422, "invalid_request"),
     "every zero": (json_motion(np.zeros((1, 72)), 30), "every=0", 422, "invalid_request"),
+    "up unknown": (json_motion(np.zeros((1, 72)), 30), "up=x", 422, "invalid_request"),
+    "JSON up unknown": (json_motion(np.zeros((1, 72)), 30, up="-z"), "", 422, "invalid_motion"),
     "no surface": (json_motion(np.full((1, 72), 3.1), 30), "resolution=32", 422, "empty_surface"),
 }
 
