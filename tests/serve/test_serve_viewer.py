@@ -1,4 +1,5 @@
-"""The viewer page in headless Chromium: loads a mesh, draws it, plays a motion, keeps the console clean."""
+"""The viewer page in headless Chromium: loads a mesh, draws it, plays a motion, keeps the console
+clean; driven by clicks and keys over the DevTools protocol, pauses, seeks and plays on."""
 
 from __future__ import annotations
 
@@ -6,39 +7,59 @@ import base64
 import re
 import shutil
 import subprocess
+import time
+from collections.abc import Iterator
 from pathlib import Path
 from urllib.parse import quote
 
+import numpy as np
 import pytest
-from motions import arm_raise, json_motion
+from devtools import DevToolsPage, devtools_page
+from motions import arm_raise, json_motion, npz_motion
 from serve_helpers import REPO, ServerProcess, call, need_tool
 from skimage.io import imread
 
 VENDOR = REPO / "ngif_serve" / "static" / "vendor" / "three" / "build" / "three.module.js"
 
 
-def chromium(tmp: Path, url: str, *mode: str) -> subprocess.CompletedProcess:
+def headless_chromium() -> list[str]:
+    """The browser's command line up to its profile and URL (skips where it is missing)."""
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     need_tool(browser, "Debian chromium")
     need_tool(VENDOR, "vendored three.js (ngif_serve/static/vendor.sh)")
-    flags = [
+    return [
+        str(browser),
         "--headless",
         "--no-sandbox",
         "--use-angle=swiftshader",
         "--enable-unsafe-swiftshader",
         "--disable-background-networking",
         "--no-first-run",
-        f"--user-data-dir={tmp / 'profile'}",
         "--window-size=1200,800",
+    ]
+
+
+def chromium(tmp: Path, url: str, *mode: str) -> subprocess.CompletedProcess:
+    flags = [
+        f"--user-data-dir={tmp / 'profile'}",
         "--virtual-time-budget=20000",
         "--enable-logging=stderr",
         "--v=0",
     ]
-    return subprocess.run([browser, *flags, *mode, url], capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [*headless_chromium(), *flags, *mode, url], capture_output=True, text=True, timeout=120
+    )
 
 
 def console_lines(run: subprocess.CompletedProcess) -> list[str]:
     return [line for line in run.stderr.splitlines() if ":CONSOLE" in line]
+
+
+@pytest.fixture
+def page(tmp_path: Path) -> Iterator[DevToolsPage]:
+    """A page to click in, in real time (no virtual time budget)."""
+    with devtools_page(headless_chromium(), tmp_path / "profile") as browser:
+        yield browser
 
 
 @pytest.fixture(scope="module")
@@ -92,3 +113,42 @@ def test_viewer_plays_a_motion_through_every_frame(server: ServerProcess, tmp_pa
     assert attributes["motion-state"] == "playing" and attributes["motion-seen"] == "4", body.group(0)
     assert console_lines(run) == []
     assert any(r.get("path") == "/animate/sequence" and r.get("status") == 200 for r in server.log_records())
+
+
+SHOWN = "Number(document.body.dataset.motionFrame)"  # the frame whose mesh the scene shows
+STATE = "document.body.dataset.motionState"
+
+
+def test_play_pause_and_the_frame_slider(server: ServerProcess, page: DevToolsPage, tmp_path: Path) -> None:
+    """An AMASS .npz chosen in the Motion control, then clicks and keys: pause holds the shown frame,
+    the slider (mouse and arrow keys) shows the frame it is moved to, play moves on again."""
+    poses = arm_raise(4)
+    poses[:, 0] = np.pi / 2  # standing z-up, as AMASS
+    motion = tmp_path / "raise.npz"
+    motion.write_bytes(npz_motion(poses=poses, mocap_framerate=np.array(4.0)))  # 0.25 s per frame
+    page.navigate(f"http://127.0.0.1:{server.port}/?resolution=64")
+    page.wait_for("document.body.dataset.state === 'loaded'")
+    page.choose_file("#motion-file", motion)
+    page.wait_for("document.body.dataset.motionSeen", until=lambda seen: seen == "4")  # played through
+    assert page.evaluate(STATE) == "playing" and page.evaluate("document.body.dataset.motionFrames") == "4"
+
+    page.click("#motion-play")
+    assert page.evaluate(STATE) == "paused"
+    held = page.evaluate(SHOWN)
+    time.sleep(1.0)  # four frame steps
+    assert page.evaluate(SHOWN) == held
+
+    for at, frame in ((0.98, 3), (0.02, 0)):  # the slider's right and left ends
+        page.click("#motion-frame", at)
+        page.wait_for(SHOWN, 10, lambda shown, frame=frame: shown == frame)
+    page.press("ArrowRight")
+    page.press("ArrowRight")
+    page.wait_for(SHOWN, 10, lambda shown: shown == 2)
+    time.sleep(0.75)
+    assert page.evaluate(SHOWN) == 2 and page.evaluate(STATE) == "paused"
+    assert page.evaluate("document.getElementById('motion-label').textContent") == "3/4"
+
+    page.click("#motion-play")
+    assert page.evaluate(STATE) == "playing"
+    page.wait_for(SHOWN, 10, lambda shown: shown != 2)  # on from frame 2
+    assert page.problems == []
