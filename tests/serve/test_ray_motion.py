@@ -77,6 +77,48 @@ def test_batch_writes_the_cli_glbs(
         assert_same_frames(path.read_bytes(), cli_glbs[path.stem])
 
 
+SELECTION = ("--frames", "1:4", "--every", "2", "--up", "y")  # frames 1 and 3 of 4, taken y-up
+
+
+def test_batch_selects_frames_as_the_cli(
+    local_ray: None, motions: list[Path], fake_model: Path, tmp_path: Path
+) -> None:
+    """``--frames A:B``, ``--every K`` and ``--up`` mean to the batch what they mean to ngif-animate."""
+    from ngif_ray.batch import main
+
+    smplx, common = motions[0], ("--model", fake_model, "--resolution", RESOLUTION, *SELECTION)
+    run = ngif_animate(smplx, tmp_path / "cli.glb", *common)
+    assert run.returncode == 0, run.stderr
+    assert main([str(a) for a in (smplx, "--out-dir", tmp_path / "out", *common)]) == 0
+    glb = (tmp_path / "out" / "smplx.glb").read_bytes()
+    assert AnimatedGlb(glb).doc["asset"]["extras"]["fps"] == 15
+    assert_same_frames(glb, (tmp_path / "cli.glb").read_bytes())
+
+
+@pytest.mark.parametrize(
+    ("selection", "expected"),
+    [(("--frames", "a:b"), "--frames: frames: expected A:B"), (("--frames", "9:"), "no frames in 9: of 4")],
+)
+def test_batch_bad_selection_is_one_line(
+    motions: list[Path],
+    fake_model: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture,
+    selection: tuple[str, str],
+    expected: str,
+) -> None:
+    from ngif_ray.batch import main
+
+    argv = [str(motions[0]), "--out-dir", str(tmp_path), "--model", str(fake_model), *selection]
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's usage error
+        code = exc.code
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("ngif-ray-batch: error:"), lines
+    assert expected in lines[0] and not list(tmp_path.iterdir())
+
+
 def test_serve_replicas_answer_with_the_cli_glb(
     local_ray: None, motions: list[Path], fake_model: Path, cli_glbs: dict[str, bytes]
 ) -> None:
