@@ -33,6 +33,7 @@ def graph_metadata(checkpoint: Checkpoint, checkpoint_path: Path, outputs: tuple
         joint_names=JOINT_NAMES,
         bounds_margin=info.bounds_margin,
         default_betas=info.betas,
+        betas_range=info.betas_range,
         outputs=outputs,
         provenance=info.provenance,
     )

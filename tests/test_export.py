@@ -129,6 +129,7 @@ def test_metadata_round_trips(exported, trained: Path) -> None:
     reference = json.loads(meta[REFERENCE_KEY])
     assert len(reference["points"]) == len(reference["sdf"]) == len(reference["normals"]) == 27
     assert reference["betas"] == pytest.approx(list(ck.info.betas))
+    assert json.loads(meta["ngif.betas_range"]) == [[b, b] for b in ck.info.betas]  # one subject's
 
 
 @pytest.mark.parametrize("strip", [(), (DIGEST_KEY,)])

@@ -24,6 +24,7 @@ CONVENTIONS_KEY = "ngif.conventions"
 JOINT_NAMES_KEY = "ngif.joint_names"
 BOUNDS_MARGIN_KEY = "ngif.bounds_margin"
 DEFAULT_BETAS_KEY = "ngif.default_betas"  # optional: older files lack it
+BETAS_RANGE_KEY = "ngif.betas_range"  # optional: per-component [min, max] of the training betas
 OUTPUTS_KEY = "ngif.outputs"
 PROVENANCE_KEY = "ngif.provenance"
 DIGEST_KEY = "ngif.graph_sha256"  # optional, with REFERENCE_KEY: see ``integrity``
@@ -58,10 +59,12 @@ def contract_metadata(
     joint_names: Sequence[str],
     bounds_margin: float,
     default_betas: Sequence[float],
+    betas_range: Sequence[tuple[float, float]],
     outputs: Sequence[str],
     provenance: dict[str, Any],
 ) -> dict[str, str]:
-    """The ``ngif.*`` metadata_props of a graph (strings, JSON where structured)."""
+    """The ``ngif.*`` metadata_props of a graph (strings, JSON where structured); ``betas_range``:
+    10 pairs (min, max), the betas the model was trained on."""
     return {
         VERSION_KEY: version,
         FORMAT_KEY: FORMAT,
@@ -71,6 +74,7 @@ def contract_metadata(
         JOINT_NAMES_KEY: json.dumps(list(joint_names)),
         BOUNDS_MARGIN_KEY: repr(float(bounds_margin)),
         DEFAULT_BETAS_KEY: json.dumps([float(b) for b in default_betas]),
+        BETAS_RANGE_KEY: json.dumps([[float(lo), float(hi)] for lo, hi in betas_range]),
         OUTPUTS_KEY: json.dumps(list(outputs)),
         PROVENANCE_KEY: json.dumps(provenance, sort_keys=True, default=str),
     }

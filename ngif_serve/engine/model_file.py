@@ -6,13 +6,16 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import onnx
 
+from ngif_serve.engine.betas_range import BetasRange
 from ngif_serve.engine.contract import (
+    BETAS_RANGE_KEY,
     BOUNDS_MARGIN_KEY,
     DEFAULT_BETAS_KEY,
     FORMAT,
@@ -42,6 +45,7 @@ class ModelInfo:
     bounds_margin: float
     joint_names: list[str]
     default_betas: list[float]  # the subject's (``ngif.default_betas``; zeros when absent)
+    betas_range: BetasRange | None  # the training betas' (``ngif.betas_range``; None: unknown)
     metadata: dict[str, Any]  # the ngif.* properties, JSON ones parsed
     outputs: tuple[str, ...]  # the contract's outputs the graph has, in contract order
 
@@ -49,6 +53,10 @@ class ModelInfo:
     def network_normals(self) -> bool:
         """Whether the graph has a normals output (an ``ngif-export --sdf-only`` graph has not)."""
         return "normals" in self.outputs
+
+    def betas_outside_training(self, betas: Sequence[float]) -> list[int]:
+        """The components of ``betas`` outside the training range (none where the file has no range)."""
+        return [] if self.betas_range is None else self.betas_range.outside(betas)
 
 
 def _dims(value: onnx.ValueInfoProto) -> list[int | str]:
@@ -92,6 +100,22 @@ def _default_betas(meta: dict[str, Any]) -> list[float]:
     return [float(b) for b in betas]
 
 
+def _betas_range(meta: dict[str, Any]) -> BetasRange | None:
+    """``ngif.betas_range`` (parsed): 10 pairs [min, max] of finite numbers; None when absent."""
+    if BETAS_RANGE_KEY not in meta:
+        return None
+    pairs = meta[BETAS_RANGE_KEY]
+    fits = (
+        isinstance(pairs, list)
+        and len(pairs) == 10
+        and all(isinstance(p, list) and len(p) == 2 and all(_is_number(v) for v in p) for p in pairs)
+        and all(lo <= hi for lo, hi in pairs)
+    )
+    if not fits:
+        raise ModelError(f"{BETAS_RANGE_KEY} must be a JSON list of 10 pairs [min, max] of finite numbers")
+    return BetasRange(tuple(float(lo) for lo, _ in pairs), tuple(float(hi) for _, hi in pairs))
+
+
 def _metadata(model: onnx.ModelProto) -> tuple[dict[str, Any], float]:
     props = {p.key: p.value for p in model.metadata_props}
     absent = [k for k in REQUIRED_KEYS if k not in props]
@@ -101,7 +125,7 @@ def _metadata(model: onnx.ModelProto) -> tuple[dict[str, Any], float]:
         raise ModelError(f"unsupported {FORMAT_KEY} {props[FORMAT_KEY]!r} (this server reads {FORMAT!r})")
     meta: dict[str, Any] = {k: v for k, v in props.items() if k.startswith("ngif.")}
     try:
-        for key in (*JSON_KEYS, DEFAULT_BETAS_KEY, REFERENCE_KEY):
+        for key in (*JSON_KEYS, DEFAULT_BETAS_KEY, BETAS_RANGE_KEY, REFERENCE_KEY):
             if key in props:
                 meta[key] = json.loads(props[key])
         margin = float(props[BOUNDS_MARGIN_KEY])
@@ -147,6 +171,7 @@ def _read(path: Path) -> tuple[onnx.ModelProto, ModelInfo]:
         bounds_margin=margin,
         joint_names=list(meta[JOINT_NAMES_KEY]),
         default_betas=_default_betas(meta),
+        betas_range=_betas_range(meta),
         metadata=meta,
         outputs=outputs,
     )

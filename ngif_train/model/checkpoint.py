@@ -45,6 +45,11 @@ class CheckpointInfo:
     bounds_margin: float
     provenance: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def betas_range(self) -> tuple[tuple[float, float], ...]:
+        """Per-component (min, max) of the betas the model was trained on: the subject's betas."""
+        return tuple((b, b) for b in self.betas)
+
     def posed_box(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(low, high) corners of the box that holds the surface for posed joints (24, 3)."""
         return joints.min(0) - self.bounds_margin, joints.max(0) + self.bounds_margin

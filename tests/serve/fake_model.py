@@ -183,7 +183,7 @@ def build_fake_model(
     default_betas: tuple[float, ...] = (0.0,) * 10,
 ) -> onnx.ModelProto:
     """Build the fake model; ``mlp_width > 0`` adds network-like cost to both branches;
-    ``default_betas`` is the subject's shape its metadata records."""
+    ``default_betas`` is the subject's shape its metadata records (and its training range)."""
     g = _Graph()
     cap_a = g.const([a for a, _, _ in CAPSULES], np.int64)
     cap_b = g.const([b for _, b, _ in CAPSULES], np.int64)
@@ -236,6 +236,7 @@ def build_fake_model(
         joint_names=JOINT_NAMES,
         bounds_margin=BOUNDS_MARGIN_M,
         default_betas=default_betas,
+        betas_range=[(b, b) for b in default_betas],  # a single-subject model's, as exported
         outputs=list(OUTPUTS),
         # as real exports record it: the training data by absolute path (the server names it only)
         provenance={"data": "/home/trainer/runs/fake-data", "subject": "fake"},
