@@ -84,11 +84,17 @@ class AnimateRequest(BaseModel):
             return self
         return self.model_copy(update={"resolution": max_resolution})
 
+    @property
+    def given_betas(self) -> list[float] | None:
+        """The request's betas zero-padded to 10; None when it has none."""
+        if "betas" not in self.model_fields_set:
+            return None
+        return list(self.betas) + [0.0] * (10 - len(self.betas))
+
     def padded_betas(self, default: list[float]) -> list[float]:
         """The betas zero-padded to 10; ``default`` (the model's subject's) when the request has none."""
-        if "betas" not in self.model_fields_set:
-            return list(default)
-        return list(self.betas) + [0.0] * (10 - len(self.betas))
+        given = self.given_betas
+        return list(default) if given is None else given
 
 
 def request_schema(max_resolution: int) -> dict[str, Any]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 from fastapi import APIRouter, Request, Response
@@ -71,6 +72,14 @@ def check_resolution(resolution: int, max_resolution: int) -> None:
         raise ApiError(422, "resolution_too_high", "resolution above the server's cap", detail)
 
 
+def outside_training(state: AppState, betas: Sequence[float] | None) -> dict[str, str]:
+    """``X-Ngif-Betas-Outside-Training``: the components of a request's ``betas`` (None: it has none,
+    so the subject's) beyond the model's training range; none when all lie inside or it is unknown."""
+    assert state.runtime is not None  # called once the work has run
+    outside = [] if betas is None else state.runtime.info.betas_outside_training(betas)
+    return {"X-Ngif-Betas-Outside-Training": ",".join(map(str, outside))} if outside else {}
+
+
 def _headers(result: Animation, timer: StageTimer) -> dict[str, str]:
     return {
         "Server-Timing": timer.server_timing(),
@@ -105,7 +114,8 @@ async def animate_endpoint(request: Request, state: AppState) -> Response:
         )
 
     result, timer = await run_admitted(request, state, resolution_cost(req.resolution), work)
-    return Response(result.glb, media_type=MEDIA_TYPE, headers=_headers(result, timer))
+    headers = _headers(result, timer) | outside_training(state, req.given_betas)
+    return Response(result.glb, media_type=MEDIA_TYPE, headers=headers)
 
 
 def animate_router(max_resolution: int) -> APIRouter:

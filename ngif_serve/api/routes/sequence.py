@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query, Request, Response
 from ngif_serve.api.admitted import resolution_cost, run_admitted
 from ngif_serve.api.errors import ApiError
 from ngif_serve.api.request_body import read_body
-from ngif_serve.api.routes.animate import ERROR_SCHEMA, check_resolution
+from ngif_serve.api.routes.animate import ERROR_SCHEMA, check_resolution, outside_training
 from ngif_serve.api.state import AppState
 from ngif_serve.engine.glb import MEDIA_TYPE
 from ngif_serve.engine.limits import MAX_RESOLUTION, MIN_RESOLUTION
@@ -109,6 +109,7 @@ async def sequence_endpoint(
         "Server-Timing": timer.server_timing(),
         "X-Ngif-Frames": str(len(motion)),
         "X-Ngif-Fps": f"{motion.fps:g}",
+        **outside_training(state, motion.betas),
     }
     return Response(glb, media_type=MEDIA_TYPE, headers=headers)
 
