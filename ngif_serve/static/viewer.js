@@ -172,6 +172,7 @@ function request() {
 async function animate() {
   const payload = {
     pose: poseVector(),
+    betas: betas ?? undefined, // none until a shape slider moves: the model's subject's
     resolution: Number(document.getElementById("resolution").value),
     normals: document.getElementById("normals").value,
   };
@@ -198,7 +199,7 @@ async function animate() {
   statsEl.textContent = `${h("X-Ngif-Vertices")} vertices · ${h("X-Ngif-Faces")} faces\n`
     + `${h("X-Ngif-Queries")} network queries (dense: ${h("X-Ngif-Queries-Dense")})\n`
     + `server ${total} ms · round trip ${Math.round(performance.now() - started)} ms`;
-  statusEl.textContent = "ready";
+  showReady(response);
   body.dataset.meshes = String(Number(body.dataset.meshes) + 1);
   body.dataset.state = "loaded";
 }
@@ -280,7 +281,7 @@ async function animateSequence(blob, name) {
   setPlaying(true);
   body.dataset.motionFrames = String(frames);
   statsEl.textContent = `${name}: ${frames} frames at ${sequence.fps} fps`;
-  statusEl.textContent = "ready";
+  showReady(response);
 }
 
 motionFile.addEventListener("change", () => {
@@ -288,7 +289,48 @@ motionFile.addEventListener("change", () => {
   if (file) animateSequence(file, file.name);
 });
 
+// --- body shape: β1…β3 sliders from the model's subject's betas; the server flags untrained shapes ----
+let defaultBetas = new Array(10).fill(0);
+let betas = null; // the defaults with the sliders' values, once a slider moved
+const shapeInputs = [0, 1, 2].map((i) => {
+  const row = document.createElement("label");
+  row.className = "slider";
+  row.innerHTML = `<span>β${i + 1}</span><input type="range" min="-3" max="3" step="0.1" value="0"><output>0</output>`;
+  const input = row.querySelector("input");
+  const output = row.querySelector("output");
+  input.addEventListener("input", () => {
+    betas ??= [...defaultBetas];
+    betas[i] = Number(input.value);
+    output.textContent = input.value;
+    request();
+  });
+  document.getElementById("shape").append(row);
+  return { input, output };
+});
+const shapeLoaded = fetch("/v2/models/ngif").then((r) => (r.ok ? r.json() : null)).then((info) => {
+  const given = info?.parameters?.metadata?.["ngif.default_betas"];
+  if (Array.isArray(given) && given.length === 10) defaultBetas = given.map(Number);
+  shapeInputs.forEach(({ input, output }, i) => {
+    input.value = String(defaultBetas[i]);
+    output.textContent = String(Number(defaultBetas[i].toFixed(2)));
+  });
+}, () => {});
+
+function showReady(response) { // "ready", or which betas the model was never trained on
+  const outside = response.headers.get("X-Ngif-Betas-Outside-Training");
+  body.dataset.betasOutside = outside ?? "";
+  statusEl.className = outside ? "warning" : "";
+  statusEl.textContent = outside
+    ? `ready · ${outside.split(",").map((i) => `β${Number(i) + 1}`).join(", ")} outside the body shapes this model was trained on`
+    : "ready";
+}
+
 const params = new URLSearchParams(window.location.search);
+shapeLoaded.then(() => shapeInputs.forEach(({ input }, i) => { // ?beta1=…: as if that slider moved
+  if (!params.has(`beta${i + 1}`)) return;
+  input.value = params.get(`beta${i + 1}`);
+  input.dispatchEvent(new Event("input"));
+}));
 if (params.has("resolution")) document.getElementById("resolution").value = params.get("resolution");
 setValues(PRESETS[params.get("preset") ?? "A-pose"] ?? {});
 if (params.has("motion")) { // a motion's URL (tests: a data: URL), played as an uploaded file would be

@@ -1,4 +1,5 @@
-"""The viewer page in headless Chromium: loads a mesh, draws it, plays a motion, keeps the console clean."""
+"""The viewer page in headless Chromium: loads a mesh, draws it, plays a motion, changes the body shape,
+keeps the console clean."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from pathlib import Path
 from urllib.parse import quote
 
 import pytest
+from fake_model import write_fake_model
 from motions import arm_raise, json_motion
 from serve_helpers import REPO, ServerProcess, call, need_tool
 from skimage.io import imread
@@ -92,3 +94,27 @@ def test_viewer_plays_a_motion_through_every_frame(server: ServerProcess, tmp_pa
     assert attributes["motion-state"] == "playing" and attributes["motion-seen"] == "4", body.group(0)
     assert console_lines(run) == []
     assert any(r.get("path") == "/animate/sequence" and r.get("status") == 200 for r in server.log_records())
+
+
+def test_a_shape_slider_requests_new_betas_and_shows_the_warning(model_dir: Path, tmp_path: Path) -> None:
+    """The β sliders start at the model's subject's betas (from ``GET /v2/models/ngif``); moving β3
+    (``?beta3=1``: the slider's input event) re-requests the mesh with the subject's betas but β3,
+    and the status line shows the server's ``X-Ngif-Betas-Outside-Training`` (β3 only)."""
+    model = write_fake_model(model_dir / "viewer_subject.onnx", default_betas=(1.5, -2.0) + (0.0,) * 8)
+    srv = ServerProcess(tmp_path, "--model", str(model))
+    try:
+        run = chromium(tmp_path, f"http://127.0.0.1:{srv.port}/?resolution=64&beta3=1", "--dump-dom")
+        records = srv.log_records()
+    finally:
+        srv.stop()
+    body = re.search(r"<body[^>]*>", run.stdout)
+    assert body, run.stdout[-2000:]
+    attributes = dict(re.findall(r'data-([\w-]+)="([^"]*)"', body.group(0)))
+    assert attributes["errors"] == "0" and attributes["meshes"] == "2", body.group(0)
+    assert attributes["betas-outside"] == "2", body.group(0)  # β1, β2: the subject's, so inside
+    shape = re.search(r'<div id="shape">(.*?)</div>', run.stdout, re.S)
+    assert shape and re.findall(r"<output>([^<]*)</output>", shape.group(1)) == ["1.5", "-2", "1"]
+    status = re.search(r'<p id="status"[^>]*>([^<]*)</p>', run.stdout)
+    assert status and "β3 outside the body shapes" in status.group(1), run.stdout[-2000:]
+    assert console_lines(run) == []
+    assert [r["status"] for r in records if r.get("path") == "/animate"] == [200, 200]
