@@ -41,9 +41,11 @@ def test_contract_and_metadata(fake_model: Path) -> None:
 
 def test_metadata_is_a_real_exports(fake_model: Path) -> None:
     """The same keys as the bundled model's (made by ngif-export; it predates the dropping of
-    ``ngif.canonical_bounds``, which the server ignores), and the same fixed values."""
+    ``ngif.canonical_bounds``, which the server ignores, and may predate ``ngif.betas_range``), and
+    the same fixed values."""
     fake, real = read_model(fake_model)[1].metadata, read_model(default_model_path())[1].metadata
-    assert fake.keys() == real.keys() - {"ngif.canonical_bounds"}
+    newer = {"ngif.betas_range"}  # until the bundled file is re-exported
+    assert fake.keys() - newer == real.keys() - {"ngif.canonical_bounds"} - newer
     for key in ("ngif.format", "ngif.conventions", "ngif.joint_names", "ngif.outputs"):
         assert fake[key] == real[key], key
 
