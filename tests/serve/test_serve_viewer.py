@@ -1,5 +1,6 @@
-"""The viewer page in headless Chromium: loads a mesh, draws it, plays a motion, keeps the console
-clean; driven by clicks and keys over the DevTools protocol, pauses, seeks and plays on."""
+"""The viewer page in headless Chromium: loads a mesh, draws it, plays a motion, changes the body
+shape, keeps the console clean; driven by clicks and keys over the DevTools protocol, pauses, seeks
+and plays on."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from urllib.parse import quote
 import numpy as np
 import pytest
 from devtools import DevToolsPage, devtools_page
+from fake_model import write_fake_model
 from motions import arm_raise, json_motion, npz_motion
 from serve_helpers import REPO, ServerProcess, call, need_tool
 from skimage.io import imread
@@ -152,3 +154,27 @@ def test_play_pause_and_the_frame_slider(server: ServerProcess, page: DevToolsPa
     assert page.evaluate(STATE) == "playing"
     page.wait_for(SHOWN, 10, lambda shown: shown != 2)  # on from frame 2
     assert page.problems == []
+
+
+def test_a_shape_slider_requests_new_betas_and_shows_the_warning(model_dir: Path, tmp_path: Path) -> None:
+    """The β sliders start at the model's subject's betas (from ``GET /v2/models/ngif``); moving β3
+    (``?beta3=1``: the slider's input event) re-requests the mesh with the subject's betas but β3,
+    and the status line shows the server's ``X-Ngif-Betas-Outside-Training`` (β3 only)."""
+    model = write_fake_model(model_dir / "viewer_subject.onnx", default_betas=(1.5, -2.0) + (0.0,) * 8)
+    srv = ServerProcess(tmp_path, "--model", str(model))
+    try:
+        run = chromium(tmp_path, f"http://127.0.0.1:{srv.port}/?resolution=64&beta3=1", "--dump-dom")
+        records = srv.log_records()
+    finally:
+        srv.stop()
+    body = re.search(r"<body[^>]*>", run.stdout)
+    assert body, run.stdout[-2000:]
+    attributes = dict(re.findall(r'data-([\w-]+)="([^"]*)"', body.group(0)))
+    assert attributes["errors"] == "0" and attributes["meshes"] == "2", body.group(0)
+    assert attributes["betas-outside"] == "2", body.group(0)  # β1, β2: the subject's, so inside
+    shape = re.search(r'<div id="shape">(.*?)</div>', run.stdout, re.S)
+    assert shape and re.findall(r"<output>([^<]*)</output>", shape.group(1)) == ["1.5", "-2", "1"]
+    status = re.search(r'<p id="status"[^>]*>([^<]*)</p>', run.stdout)
+    assert status and "β3 outside the body shapes" in status.group(1), run.stdout[-2000:]
+    assert console_lines(run) == []
+    assert [r["status"] for r in records if r.get("path") == "/animate"] == [200, 200]
