@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from yardstick import yardstick_line
+from yardstick import measure_yardstick
 
 from ngif_train.data.prepare import SampleCounts, prepare_subject
 from ngif_train.data.synthesize import synthesize_subject
@@ -24,7 +24,7 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1: per-core figures)")
     args = p.parse_args()
     torch.set_num_threads(2)
-    print(yardstick_line())
+    print(measure_yardstick())
     counts = SampleCounts()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp) / "bench"

@@ -16,7 +16,7 @@ import numpy as np
 import onnx
 import onnxruntime as ort
 import torch
-from yardstick import yardstick_line
+from yardstick import measure_yardstick
 
 from ngif_export.onnx_export import export_graph
 from ngif_serve.engine.graph_cut import prune_to_outputs
@@ -65,7 +65,7 @@ def main() -> None:
     feeds = {"points": points, "pose": pose, "betas": np.asarray(ck.info.betas, np.float32),
              "transl": np.zeros(3, np.float32)}  # fmt: skip
     tensors = [torch.as_tensor(v) for v in feeds.values()]
-    print(yardstick_line())
+    print(measure_yardstick())
     versions = f"onnxruntime {ort.__version__}, torch {torch.__version__}"
     print(f"{CHUNK} points per call, best of {args.repeats}; {versions}")
     print(f"{'path':<22}{'onnxruntime pts/s':>20}{'torch eager pts/s':>20}{'ratio':>8}")

@@ -3,9 +3,10 @@
 At each concurrency level (8, 16, 32 by default) every client sends ``--requests-per-client``
 ``POST /animate`` one after another; a 503 is that request's answer (no retry), so the run is
 bounded by levels × clients × requests. Prints a GEMM yardstick (to compare machines), then per
-level: status counts, p50/p95/max latency of the 200s, the slowest 503 and whether every 503
-carried Retry-After (goal: only 200 and 503, each 503 under 100 ms), and the server's RSS and peak
-RSS before the first level and after each. Exits 1 if any status other than 200 or 503 came back.
+level: status counts, p50/p95/max latency of the 200s (p50 also in yardsticks), the slowest 503
+and whether every 503 carried Retry-After (goal: only 200 and 503, each 503 under 100 ms), and the
+server's RSS and peak RSS before the first level and after each. Exits 1 if any status other than
+200 or 503 came back.
 
     python bench/bench_load.py                          # the bundled default model
     python bench/bench_load.py --requests-per-client 4 --levels 8 16 32 64
@@ -28,7 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "serve"))
 from fake_model import POSES
 from serve_helpers import HOST, ServerProcess
-from yardstick import yardstick_line
+from yardstick import Yardstick, measure_yardstick
 
 from ngif_serve.api.settings import default_model_path
 
@@ -69,7 +70,7 @@ def rss_mib(pid: int) -> tuple[float, float]:
     return tuple(int(fields[key].split()[0]) / 1024 for key in ("VmRSS", "VmHWM"))
 
 
-def row(clients: int, answers: list[Answer], rss: tuple[float, float]) -> str:
+def row(clients: int, answers: list[Answer], rss: tuple[float, float], yardstick: Yardstick) -> str:
     statuses = Counter(a.status for a in answers)
     ok = [a.ms for a in answers if a.status == 200]
     shed = [a for a in answers if a.status == 503]
@@ -77,7 +78,8 @@ def row(clients: int, answers: list[Answer], rss: tuple[float, float]) -> str:
     shed_max = max((a.ms for a in shed), default=np.nan)
     return (
         f"{clients:7d} {len(answers):5d}  {' '.join(f'{s}×{n}' for s, n in sorted(statuses.items())):22s}"
-        f"{p50:9.0f} {p95:9.0f} {top:9.0f} {shed_max:10.1f} {sum(not a.retry_after for a in shed):9d}"
+        f"{p50:9.0f} {yardstick.ratio(p50 / 1e3):7.2f} {p95:9.0f} {top:9.0f} {shed_max:10.1f}"
+        f" {sum(not a.retry_after for a in shed):9d}"
         f"{rss[0]:9.0f} {rss[1]:9.0f}"
     )
 
@@ -91,22 +93,23 @@ def misses(answers: list[Answer]) -> tuple[int, int]:
     )
 
 
-def run_levels(srv: ServerProcess, args: argparse.Namespace) -> tuple[int, int]:
+def run_levels(srv: ServerProcess, args: argparse.Namespace, yardstick: Yardstick) -> tuple[int, int]:
     """Every level in turn, one table row each; the misses of all of them."""
     rss = rss_mib(srv.proc.pid)
     print(f"server RSS before: {rss[0]:.0f} MiB (peak {rss[1]:.0f} MiB)")
     print(
         f"\n{args.resolution}³, {args.requests_per_client} request(s) per client; 200s: latency (ms); "
-        "503s: slowest (ms), how many lacked Retry-After; server RSS after the level (MiB)"
+        "p50 in yardsticks (×yd); 503s: slowest (ms), how many lacked Retry-After; "
+        "server RSS after the level (MiB)"
     )
     print(
-        f"{'clients':>7s} {'sent':>5s}  {'statuses':22s}{'p50':>9s} {'p95':>9s} {'max':>9s}"
+        f"{'clients':>7s} {'sent':>5s}  {'statuses':22s}{'p50':>9s} {'×yd':>7s} {'p95':>9s} {'max':>9s}"
         f" {'503 max':>10s} {'no R-A':>9s}{'RSS':>9s} {'peak':>9s}"
     )
     unexpected, slow_shed = 0, 0
     for clients in args.levels:
         answers = asyncio.run(level(srv.port, clients, args.requests_per_client, args.resolution))
-        print(row(clients, answers, rss_mib(srv.proc.pid)))
+        print(row(clients, answers, rss_mib(srv.proc.pid), yardstick))
         other, slow = misses(answers)
         unexpected, slow_shed = unexpected + other, slow_shed + slow
     return unexpected, slow_shed
@@ -122,13 +125,14 @@ def main() -> None:
     p.add_argument("--max-queue", default="8", help="server --max-queue")
     args = p.parse_args()
 
-    print(yardstick_line())
+    yardstick = measure_yardstick()
+    print(yardstick)
     print(f"model: {args.model}; server --max-inflight {args.max_inflight} --max-queue {args.max_queue}")
     with tempfile.TemporaryDirectory() as tmp:
         server_args = ["--max-inflight", args.max_inflight, "--max-queue", args.max_queue]
         srv = ServerProcess(Path(tmp), "--model", str(args.model), *server_args)
         try:
-            unexpected, slow_shed = run_levels(srv, args)
+            unexpected, slow_shed = run_levels(srv, args, yardstick)
         finally:
             srv.stop()
     print(

@@ -1,6 +1,7 @@
 """Benchmark a whole motion → one animated GLB: frames/s of a walk (default 120 frames) at 128³ and
 256³ through the CLI (``ngif-animate``), HTTP (``POST /animate/sequence`` on loopback) and Ray Data
-with 1 and 2 meshing actors, side by side with the GEMM yardstick; and the GLB's size per frame.
+with 1 and 2 meshing actors, side by side with the GEMM yardstick (seconds per frame in yardsticks);
+and the GLB's size per frame.
 
     python bench/bench_motion.py                                     # the bundled tight model
     python bench/bench_motion.py --model ngif_serve/models/default.onnx --frames 30
@@ -23,7 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "serve"))
 from serve_helpers import HOST, REPO, ServerProcess, call
-from yardstick import yardstick_line
+from yardstick import measure_yardstick
 
 WALK_FPS = 30.0
 # SMPL joints: left/right hip, knee, shoulder
@@ -79,7 +80,8 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=120)
     p.add_argument("--resolutions", type=int, nargs="+", default=[128, 256])
     args = p.parse_args()
-    print(yardstick_line())
+    yardstick = measure_yardstick()
+    print(yardstick)
     print(f"model: {args.model.name}; a {args.frames}-frame walk at {WALK_FPS:g} fps\n")
     import ray
 
@@ -92,7 +94,8 @@ def main() -> None:
             folder, "--model", str(args.model), "--deadline-s", "36000", "--max-frames", str(args.frames)
         )
         try:
-            print(f"{'resolution':>10} {'path':>14} {'frames/s':>9} {'s/frame':>8} {'KiB/frame':>10}")
+            head = f"{'resolution':>10} {'path':>14} {'frames/s':>9} {'s/frame':>8} {'×yd':>6}"
+            print(f"{head} {'KiB/frame':>10}")
             for resolution in args.resolutions:
                 paths = {
                     "CLI": lambda r=resolution: cli(motion, args.model, r, folder / "cli.glb"),
@@ -107,7 +110,8 @@ def main() -> None:
                     per_frame = seconds / args.frames
                     kib = size / args.frames / 1024
                     print(
-                        f"{resolution:>9}³ {name:>14} {1 / per_frame:9.2f} {per_frame:8.2f} {kib:10.0f}",
+                        f"{resolution:>9}³ {name:>14} {1 / per_frame:9.2f} {per_frame:8.2f}"
+                        f" {yardstick.ratio(per_frame):6.2f} {kib:10.0f}",
                         flush=True,
                     )
         finally:

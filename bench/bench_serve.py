@@ -2,8 +2,9 @@
 
 Prints, in one run: a fixed GEMM yardstick (to compare machines); the SDF graph's points/s by
 chunk size (``--chunk-points``), as served (chunks side by side) and as one multi-threaded call;
-p50/p95 latency of ``POST /animate`` at 128³ and 256³ with the per-stage breakdown from
-``Server-Timing``; network queries against dense grids; throughput at client concurrency 1, 2, 4.
+p50/p95 latency of ``POST /animate`` at 128³ and 256³ (p50 also in yardsticks; goal at 256³: ≤ 1.0)
+with the per-stage breakdown from ``Server-Timing``; network queries against dense grids;
+throughput at client concurrency 1, 2, 4.
 
     python bench/bench_serve.py                      # the fake model (tests/serve/fake_model.py)
     python bench/bench_serve.py --fake-mlp-width 256 # fake with ≈1 MFLOP/point of MLP per branch
@@ -27,7 +28,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "serve"))
 from fake_model import POSES, write_fake_model
 from serve_helpers import ServerProcess, animate
-from yardstick import yardstick_line
+from yardstick import Yardstick, measure_yardstick
 
 from ngif_serve.api.settings import Settings
 from ngif_serve.engine.graph_cut import prune_to_outputs
@@ -41,7 +42,7 @@ def percentile(values: list[float], q: float) -> float:
     return float(np.percentile(values, q))
 
 
-def latency(port: int, resolution: int, repeats: int) -> None:
+def latency(port: int, resolution: int, repeats: int, yardstick: Yardstick) -> None:
     names = list(POSES)
     stages: dict[str, list[float]] = {s: [] for s in STAGES}
     by_pose: dict[str, list[float]] = {name: [] for name in names}
@@ -58,7 +59,11 @@ def latency(port: int, resolution: int, repeats: int) -> None:
         )
     total = stages["total"]
     print(f"\n{resolution}³  ({repeats} requests, poses cycled)")
-    print(f"  latency  p50 {percentile(total, 50):8.1f} ms   p95 {percentile(total, 95):8.1f} ms")
+    p50 = percentile(total, 50)
+    print(
+        f"  latency  p50 {p50:8.1f} ms   p95 {percentile(total, 95):8.1f} ms   "
+        f"(p50 {yardstick.times(p50 / 1e3)})"
+    )
     print("  stages (p50 ms): " + "  ".join(f"{s} {statistics.median(stages[s]):.1f}" for s in STAGES[:-1]))
     cube = (resolution + 1) ** 3
     print(f"  by pose: p50 ms, queries (grid + normals), fewer than dense tight box / {resolution}³ cube")
@@ -132,7 +137,8 @@ def main() -> None:
     p.add_argument("--fine-band-lipschitz", default=None, help="server --fine-band-lipschitz")
     args = p.parse_args()
 
-    print(yardstick_line())
+    yardstick = measure_yardstick()
+    print(yardstick)
     with tempfile.TemporaryDirectory() as tmp:
         model = args.model
         if model is None:
@@ -161,7 +167,7 @@ def main() -> None:
                 + (f" --threads {args.threads}" if args.threads else "")
             )
             for resolution in (128, 256):
-                latency(srv.port, resolution, args.repeats)
+                latency(srv.port, resolution, args.repeats, yardstick)
             throughput(srv.port, args.throughput_resolution, args.throughput_requests)
         finally:
             srv.stop()

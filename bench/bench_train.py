@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from yardstick import yardstick_line
+from yardstick import measure_yardstick
 
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.model.flops import count_flops
@@ -45,7 +45,8 @@ def main() -> None:
     parser.add_argument("--eval-every", type=int, default=1, help="evaluate every k-th held-out frame")
     parser.add_argument("--resolution", type=int, default=256)
     args = parser.parse_args()
-    print(yardstick_line())
+    yardstick = measure_yardstick()
+    print(yardstick)
     build = None
     if not args.data.exists():
         start = time.perf_counter()
@@ -71,10 +72,19 @@ def main() -> None:
     keys = ("iou", "p2s_mm", "fscore", "ghost_pct", "seconds")
     mean = {k: float(np.mean([float(r[k]) for r in rows])) for k in keys}
     if build is not None:
-        print(f"\ndata build wall time: {build:.1f} min (target ≤ {BUILD_MINUTES:g} min)")
-    print(f"\ntraining wall time: {wall:.1f} min (target ≤ {TRAIN_MINUTES:g} min, {args.threads} threads)")
+        print(
+            f"\ndata build wall time: {build:.1f} min (target ≤ {BUILD_MINUTES:g} min; "
+            f"{yardstick.times(build * 60)})"
+        )
+    print(
+        f"\ntraining wall time: {wall:.1f} min (target ≤ {TRAIN_MINUTES:g} min, {args.threads} threads; "
+        f"{yardstick.times(wall * 60)})"
+    )
     print(f"FLOPs per point: SDF path {flops.sdf_path / 1e6:.3f} M, normals {flops.normals / 1e6:.3f} M more")
-    print(f"meshing: {mean['seconds']:.1f} s per frame at {args.resolution}³ ({len(rows)} held-out frames)")
+    print(
+        f"meshing: {mean['seconds']:.1f} s per frame at {args.resolution}³ ({len(rows)} held-out frames; "
+        f"{yardstick.times(mean['seconds'])})"
+    )
     for key, op, bound in TARGETS[args.garment]:
         ok = mean[key] >= bound if op == ">=" else mean[key] <= bound
         print(f"{key}: {mean[key]:.4g} (target {op} {bound:g}) {'met' if ok else 'MISSED'}")

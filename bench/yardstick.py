@@ -1,24 +1,48 @@
-"""The GEMM yardstick every benchmark prints, so figures compare across machines."""
+"""The GEMM yardstick every benchmark prints, so figures compare across machines: a fixed workload of
+8 products of 2048² float32 matrices in numpy (137 GFLOP), back to back, timed once after a warm-up
+product. A speed goal is a ratio to it (e.g. p50 at 256³ / yardstick ≤ 1.0)."""
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
+N = 2048
+PRODUCTS = 8
+GFLOP = PRODUCTS * 2 * N**3 / 1e9
 
-def gemm_yardstick(n: int = 2048, repeats: int = 5) -> tuple[float, float]:
-    """Best time (s) of an n×n float32 matrix product in numpy, and its GFLOP/s."""
+
+@dataclass(frozen=True)
+class Yardstick:
+    """The workload's wall time on this machine."""
+
+    seconds: float
+
+    @property
+    def gflops(self) -> float:
+        return GFLOP / self.seconds
+
+    def ratio(self, seconds: float) -> float:
+        """``seconds`` in yardsticks."""
+        return seconds / self.seconds
+
+    def times(self, seconds: float) -> str:
+        """``seconds`` as printed beside a figure: "0.87× the yardstick"."""
+        return f"{self.ratio(seconds):.2f}× the yardstick"
+
+    def __str__(self) -> str:
+        return (
+            f"GEMM yardstick: {PRODUCTS} products of {N}² float32 matrices (numpy, {GFLOP:.0f} GFLOP) "
+            f"in {self.seconds:.2f} s = {self.gflops:.1f} GFLOP/s"
+        )
+
+
+def measure_yardstick() -> Yardstick:
+    """Time the fixed workload (one product first, untimed, to load the BLAS and its threads)."""
     rng = np.random.default_rng(0)
-    a, b = rng.standard_normal((n, n), np.float32), rng.standard_normal((n, n), np.float32)
+    a, b = rng.standard_normal((N, N), np.float32), rng.standard_normal((N, N), np.float32)
     a @ b
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
+    start = time.perf_counter()
+    for _ in range(PRODUCTS):
         a @ b
-        best = min(best, time.perf_counter() - start)
-    return best, 2 * n**3 / best / 1e9
-
-
-def yardstick_line(n: int = 2048) -> str:
-    """One printable line with the yardstick's figures."""
-    seconds, gflops = gemm_yardstick(n)
-    return f"GEMM yardstick: {n}³ float32 matmul (numpy) best {seconds * 1e3:.1f} ms = {gflops:.1f} GFLOP/s"
+    return Yardstick(time.perf_counter() - start)
