@@ -9,12 +9,11 @@ import torch
 
 from ngif_export.graph import ServingGraph
 from ngif_serve.engine.contract import INPUTS
+from ngif_serve.engine.integrity import ANGLE_TOLERANCE_DEG, SDF_TOLERANCE, angle_deg
 from ngif_train.body.skinning import blend_transforms
 from ngif_train.errors import NgifError
 from ngif_train.model.checkpoint import Checkpoint
 
-SDF_TOLERANCE = 1e-4  # metres
-ANGLE_TOLERANCE_DEG = 0.1
 # Points whose blended transform Σ wᵢBᵢ is nearly singular (opposed rotations blended, as in extreme
 # poses far from the body) are compared only for finiteness: there un-posing amplifies float32
 # round-off so much that torch in float32 and in float64 differ by decimetres, whatever runs it.
@@ -61,12 +60,6 @@ def session(path: Path, threads: int = 2) -> ort.InferenceSession:
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads
     return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-
-
-def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angles (degrees) between rows of a and b, accurate for tiny angles."""
-    a, b = a.astype(np.float64), b.astype(np.float64)
-    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), (a * b).sum(-1)))
 
 
 def _comparable(graph: ServingGraph, feeds: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 from tqdm import tqdm
 
 from ngif_serve.api.settings import Settings, default_model_path
-from ngif_serve.cli import OneLineErrorParser, bounded_type
+from ngif_serve.cli import OneLineErrorParser, add_setting, bounded_type
 from ngif_serve.engine.atomic import atomic_write_bytes
+from ngif_serve.engine.backends import BackendError
 from ngif_serve.engine.cores import available_cores
 from ngif_serve.engine.limits import MAX_RESOLUTION, MIN_RESOLUTION
 from ngif_serve.engine.meshing import EmptySurfaceError, MeshTooLargeError
@@ -71,13 +73,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=available_cores(),
         help="network calls side by side",
     )
+    add_setting(parser, next(f for f in fields(Settings) if f.name == "device"))
     return parser
 
 
 def animate_file(args: argparse.Namespace) -> tuple[Motion, int]:
     """Write the GLB of ``args.motion``; returns the motion animated and the GLB's size in bytes."""
     motion = load_motion(args.motion, args.frames, args.every, args.up)
-    runtime = load_runtime(args.model, args.threads, Settings().chunk_points)
+    runtime = load_runtime(args.model, args.threads, Settings().chunk_points, backend=args.device)
     with tqdm(total=len(motion), unit="frame", desc=args.motion.name, file=sys.stderr) as bar:
         frames = mesh_frames(
             Meshing(args.resolution), runtime, motion, Deadline(math.inf), lambda _: bar.update()
@@ -91,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         motion, size = animate_file(args)
-    except (MotionError, ModelError, EmptySurfaceError, MeshTooLargeError) as exc:
+    except (MotionError, ModelError, BackendError, EmptySurfaceError, MeshTooLargeError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:

@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from dataclasses import fields
+from dataclasses import Field, fields
 from typing import Any, NoReturn
 
 from ngif_serve import __version__
 from ngif_serve.api.settings import Settings
+from ngif_serve.engine.backends import BackendError, require
 
 
 class OneLineErrorParser(argparse.ArgumentParser):
@@ -34,6 +35,20 @@ def bounded_type(kind: type, minimum: float | None, maximum: float | None) -> An
     return parse
 
 
+def add_setting(parser: argparse.ArgumentParser, setting: Field) -> None:
+    """The flag of one ``Settings`` field (``max_inflight`` → ``--max-inflight``), with its help,
+    bounds and default."""
+    meta = dict(setting.metadata)
+    kind = meta.pop("type", type(setting.default))
+    bounds = meta.pop("minimum"), meta.pop("maximum")
+    parser.add_argument(
+        "--" + setting.name.replace("_", "-"),
+        type=bounded_type(kind, *bounds),
+        default=setting.default,
+        **meta,
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineErrorParser(
         prog="ngif-serve",
@@ -41,24 +56,20 @@ def build_parser() -> argparse.ArgumentParser:
         "health at /v2/health/{live,ready}, metadata at /v2/models/ngif, Prometheus at /metrics.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    for f in fields(Settings):
-        meta = dict(f.metadata)
-        kind = meta.pop("type", type(f.default))
-        bounds = meta.pop("minimum"), meta.pop("maximum")
-        parser.add_argument(
-            "--" + f.name.replace("_", "-"), type=bounded_type(kind, *bounds), default=f.default, **meta
-        )
+    for setting in fields(Settings):
+        add_setting(parser, setting)
     parser.add_argument("--version", action="version", version=f"ngif-serve {__version__}")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     settings = Settings(**vars(build_parser().parse_args(argv)))
-    from ngif_serve.api.server import BindError, serve  # imports uvicorn and onnxruntime: not for --help
+    from ngif_serve.api.server import BindError, serve  # imports uvicorn: not for --help
 
     try:
+        require(settings.device)
         serve(settings)
-    except BindError as exc:
+    except (BackendError, BindError) as exc:
         print(f"ngif-serve: error: {exc}", file=sys.stderr)
         return 2
     return 0

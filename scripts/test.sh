@@ -6,7 +6,7 @@ PY=${PYTHON:-python3.11}
 command -v "$PY" >/dev/null || PY=python3
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e '.[train,dev,ray]'
+.venv/bin/python -m pip install -q -e '.[train,dev,ray,openvino]'
 bash .ci/serve_deps.sh  # Chromium, the glTF validator and the viewer's vendored three.js
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .

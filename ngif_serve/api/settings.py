@@ -7,6 +7,7 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
+from ngif_serve.engine.backends import BACKENDS
 from ngif_serve.engine.cores import available_cores
 from ngif_serve.engine.extraction import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ, STEEP_SLOPE
 from ngif_serve.engine.limits import MAX_RESOLUTION, MIN_RESOLUTION
@@ -69,6 +70,15 @@ class Settings:
     # Small enough that the coarse levels of the narrow band still split over all workers; larger
     # chunks are no faster (docs/benchmarks.md)
     chunk_points: int = field(default=1024, metadata=_flag("points per network call", 1))
+    device: str = field(
+        default="cpu",
+        metadata=_flag(
+            "where the network runs: cpu (onnxruntime), openvino (OpenVINO's CPU runtime, the extra "
+            "[openvino]) or cuda (onnxruntime-gpu, the extra [gpu]); the model's reference outputs are "
+            "checked there at load (docs/deploy.md)",
+            choices=BACKENDS,
+        ),
+    )
     band_lipschitz: float = field(
         default=BAND_LIPSCHITZ,
         metadata=_flag(

@@ -12,6 +12,7 @@ from fastapi import Depends, Request
 from ngif_serve.api.admission import Admission
 from ngif_serve.api.prometheus import Metrics
 from ngif_serve.api.settings import Settings
+from ngif_serve.engine.backends import BackendError
 from ngif_serve.engine.model_file import ModelError
 from ngif_serve.engine.pipeline import animate
 from ngif_serve.engine.runtime import Body, ModelRuntime, load_runtime
@@ -44,7 +45,11 @@ class ServerState:
         path = self.settings.model_path
         try:
             runtime = load_runtime(
-                path, self.settings.threads, self.settings.chunk_points, self.metrics.count_queries
+                path,
+                self.settings.threads,
+                self.settings.chunk_points,
+                self.metrics.count_queries,
+                self.settings.device,
             )
             warm = Deadline(600.0)
             animate(
@@ -57,7 +62,7 @@ class ServerState:
                 self.settings.band_lipschitz,
                 self.settings.fine_band_lipschitz,
             )
-        except ModelError as exc:
+        except (ModelError, BackendError) as exc:
             self._fail(path, str(exc))
             return
         except Exception as exc:  # onnxruntime load errors, a warm-up that fails, ...
@@ -65,7 +70,8 @@ class ServerState:
             return
         self.runtime = runtime
         self.metrics.ready.set(1)
-        log.info("model ready", extra={"fields": {"model": str(path), "version": runtime.info.version}})
+        fields = {"model": str(path), "version": runtime.info.version, "device": runtime.backend}
+        log.info("model ready", extra={"fields": fields})
 
     def _fail(self, path: Path, reason: str) -> None:
         """Log ``reason`` in full; clients see it with the model's file name instead of its path."""

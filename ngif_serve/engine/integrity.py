@@ -1,6 +1,8 @@
 """Integrity of an exported graph: ``ngif-export`` records a digest of the graph and the outputs at
 fixed reference inputs in the metadata; the server checks both at load, each when present (graphs
-exported before these keys existed have neither and are served unverified)."""
+exported before these keys existed have neither and are served unverified). The outputs are
+checked on the backend that will serve them, within the export parity bounds, so a backend whose
+arithmetic strays further is refused too."""
 
 from __future__ import annotations
 
@@ -14,13 +16,23 @@ import onnx
 
 from ngif_serve.engine.contract import DIGEST_KEY, INPUTS, REFERENCE_KEY
 
-CHECKED = {"sdf": 1e-4, "normals": 1e-3}  # output → tolerance (metres; unit-vector components)
+# The export parity bounds (``ngif_export.parity``): the graph vs torch, and at load any backend vs
+# the outputs recorded at export.
+SDF_TOLERANCE = 1e-4  # metres
+ANGLE_TOLERANCE_DEG = 0.1  # between normals
+CHECKED = ("sdf", "normals")
 LATTICE = (0.25, 0.5, 0.75)  # reference points per axis, as fractions of the posed joints' box
 # A mild pose: every component nonzero (so a corrupted weight on any pose input shows), each at most
 # 0.2 rad, so blends of the joint rotations stay well conditioned and CPUs differ by round-off only.
 REFERENCE_POSE = 0.2 * np.sin(1.7 * np.arange(72) + 0.3)
 Run = Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]]  # feeds → outputs (at least CHECKED's)
 # (``integrity_metadata``'s also gives ``joints``)
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angles (degrees) between rows of a and b, accurate for tiny angles."""
+    a, b = a.astype(np.float64), b.astype(np.float64)
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), (a * b).sum(-1)))
 
 
 def graph_digest(model: onnx.ModelProto) -> str:
@@ -69,10 +81,21 @@ def reference_problem(record: Any, run: Run) -> str | None:
         return f"bad {REFERENCE_KEY} ({type(exc).__name__})"
     outputs = run(feeds)
     errors = []
-    for name, want in expected.items():
-        error = float(np.abs(outputs[name] - want).max()) if outputs[name].shape == want.shape else np.nan
-        if not error <= CHECKED[name]:  # NaN fails too
-            errors.append(f"max |Δ{name}| {error:.3g} > {CHECKED[name]:g}")
+    if "sdf" in expected:
+        error = _largest(lambda got, want: np.abs(got - want), outputs["sdf"], expected["sdf"])
+        if not error <= SDF_TOLERANCE:  # NaN fails too
+            errors.append(f"max |Δsdf| {error:.3g} m > {SDF_TOLERANCE:g} m")
+    if "normals" in expected:
+        error = _largest(angle_deg, outputs["normals"], expected["normals"])
+        if not error <= ANGLE_TOLERANCE_DEG:
+            errors.append(f"max normals angle {error:.3g}° > {ANGLE_TOLERANCE_DEG:g}°")
     if not errors:
         return None
     return f"outputs at the reference inputs differ from those recorded at export ({'; '.join(errors)})"
+
+
+def _largest(
+    error: Callable[[np.ndarray, np.ndarray], np.ndarray], got: np.ndarray, want: np.ndarray
+) -> float:
+    """The largest ``error`` between ``got`` and ``want``; NaN where their shapes differ."""
+    return float(error(got, want).max()) if got.shape == want.shape else np.nan

@@ -1,5 +1,5 @@
-"""onnxruntime sessions for one model: SDF-only, normals-only (where the graph has normals) and
-joints-only cuts of its graph.
+"""Sessions for one model on one backend (``ngif_serve.engine.backends``): SDF-only, normals-only
+(where the graph has normals) and joints-only cuts of its graph.
 
 Chunks of points run side by side on a pool of worker threads, each call on one core: the graph
 is many small ops (24-joint features, 128-wide layers) that onnxruntime's intra-op threads split
@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import onnx
-import onnxruntime as ort
 
+from ngif_serve.engine.backends import open_graph
 from ngif_serve.engine.graph_cut import prune_to_outputs
 from ngif_serve.engine.model_file import ModelInfo, check_reference, read_model
 
@@ -38,33 +38,17 @@ def _float32(values: list[float]) -> np.ndarray:
     return np.asarray(values, dtype=np.float32).reshape(-1)
 
 
-def session_options(threads: int) -> ort.SessionOptions:
-    """Server-friendly options: ``threads`` intra-op threads, no spinning when idle."""
-    options = ort.SessionOptions()
-    options.intra_op_num_threads = threads
-    options.inter_op_num_threads = 1
-    options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
-    options.add_session_config_entry("session.inter_op.allow_spinning", "0")
-    options.log_severity_level = 3
-    return options
-
-
 class GraphSession:
-    """One graph; feeds only the inputs the graph still has."""
+    """One graph on ``backend`` (``open_graph``'s arguments); feeds only the inputs the graph still has."""
 
-    def __init__(self, model: onnx.ModelProto, options: ort.SessionOptions) -> None:
-        self.session = ort.InferenceSession(
-            model.SerializeToString(), options, providers=["CPUExecutionProvider"]
-        )
-        self.inputs = {i.name for i in self.session.get_inputs()}
-        self.outputs = [o.name for o in self.session.get_outputs()]
+    def __init__(
+        self, model: onnx.ModelProto, backend: str = "cpu", workers: int = 1, call_threads: int = 1
+    ) -> None:
+        self.graph = open_graph(model, backend, workers, call_threads)
 
     def run(self, body: Body, points: np.ndarray) -> dict[str, np.ndarray]:
         feed = {"points": points, "pose": body.pose, "betas": body.betas, "transl": body.transl}
-        results = self.session.run(self.outputs, {k: v for k, v in feed.items() if k in self.inputs})
-        return dict(zip(self.outputs, results, strict=True))
+        return self.graph.run({k: v for k, v in feed.items() if k in self.graph.inputs})
 
 
 MIN_SPLIT = 512  # points: smaller chunks cost more in the hand-over to a worker than they save
@@ -82,9 +66,9 @@ def _unbounded() -> None:
 
 
 class ModelRuntime:
-    """Chunked evaluation of an ngif model on ``threads`` cores; ``check`` runs before each chunk
-    (deadlines, clients gone) and ``count`` after it. One runtime may serve several requests at once:
-    their chunks share the pool."""
+    """Chunked evaluation of an ngif model on ``backend`` (``BACKENDS``), ``threads`` chunks side by
+    side; ``check`` runs before each chunk (deadlines, clients gone) and ``count`` after it. One
+    runtime may serve several requests at once: their chunks share the pool."""
 
     def __init__(
         self,
@@ -93,18 +77,21 @@ class ModelRuntime:
         threads: int,
         chunk_points: int,
         count: QueryCounter = _uncounted,
+        backend: str = "cpu",
     ) -> None:
-        options = session_options(1)
         self.info = info
         self.count = count
         self.threads = threads
         self.chunk_points = chunk_points
         self.pool = ThreadPoolExecutor(threads, thread_name_prefix="ngif-onnx")
-        self.normals_graph = (
-            GraphSession(prune_to_outputs(model, ["normals"]), options) if info.network_normals else None
-        )
-        self.sdf_graph = GraphSession(prune_to_outputs(model, ["sdf"]), options)
-        self.joints_graph = GraphSession(prune_to_outputs(model, ["joints"]), options)
+        self.backend = backend
+
+        def session(output: str) -> GraphSession:
+            return GraphSession(prune_to_outputs(model, [output]), backend, threads)
+
+        self.normals_graph = session("normals") if info.network_normals else None
+        self.sdf_graph = session("sdf")
+        self.joints_graph = session("joints")
 
     def joints(self, body: Body) -> np.ndarray:
         """Posed joints [24,3] (world metres)."""
@@ -152,10 +139,12 @@ class ModelRuntime:
 
 
 def load_runtime(
-    path: Path, threads: int, chunk_points: int, count: QueryCounter = _uncounted
+    path: Path, threads: int, chunk_points: int, count: QueryCounter = _uncounted, backend: str = "cpu"
 ) -> ModelRuntime:
-    """The runtime of the model file at ``path``, its reference outputs checked (``ModelError``)."""
+    """The runtime of the model file at ``path`` on ``backend``, its reference outputs checked there
+    (``ModelError``: a changed graph, or a backend off the export parity bounds; ``BackendError``:
+    the backend cannot run here)."""
     model, info = read_model(path)
-    runtime = ModelRuntime(model, info, threads, chunk_points, count)
+    runtime = ModelRuntime(model, info, threads, chunk_points, count, backend)
     check_reference(info, runtime.outputs)
     return runtime

@@ -108,6 +108,7 @@ FLAG_VALUES = {
     "keep_alive_s": ("9", 9),
     "max_connections": ("64", 64),
     "drain_s": ("4.5", 4.5),
+    "device": ("openvino", "openvino"),
 }
 
 
@@ -142,6 +143,7 @@ BAD_FLAGS = {
     "deadline_inf": (["--deadline-s", "inf"], "--deadline-s"),
     "resolution_above_schema": (["--max-resolution", "4096"], "--max-resolution"),
     "log_level": (["--log-level", "loud"], "--log-level"),
+    "device": (["--device", "tpu"], "--device"),
     "unknown_flag": (["--colour", "red"], "--colour"),
     "host_not_local": (["--host", "192.0.2.1"], "192.0.2.1"),
     "host_malformed": (["--host", "1.2.3.4.5"], "1.2.3.4.5"),

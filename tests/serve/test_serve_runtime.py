@@ -12,7 +12,7 @@ from fake_model import POSES
 
 from ngif_serve.engine.graph_cut import prune_to_outputs
 from ngif_serve.engine.model_file import read_model
-from ngif_serve.engine.runtime import MIN_SPLIT, Body, GraphSession, ModelRuntime, session_options
+from ngif_serve.engine.runtime import MIN_SPLIT, Body, GraphSession, ModelRuntime
 from ngif_serve.engine.timing import DeadlineExceededError
 
 BODY = Body.of(POSES["walk"], [0.0] * 10, [0.0] * 3)
@@ -30,7 +30,7 @@ def points(n: int) -> np.ndarray:
 
 def test_chunks_come_back_in_order(runtime: ModelRuntime, fake_model: Path) -> None:
     model, _ = read_model(fake_model)
-    whole = GraphSession(prune_to_outputs(model, ["sdf"]), session_options(1))
+    whole = GraphSession(prune_to_outputs(model, ["sdf"]))
     query = points(7 * MIN_SPLIT + 13)  # 8 chunks on 2 workers, the last one short
     threads: set[str] = set()
 
@@ -42,7 +42,7 @@ def test_chunks_come_back_in_order(runtime: ModelRuntime, fake_model: Path) -> N
     normals = runtime.normals(BODY, query, check)
     np.testing.assert_array_equal(
         normals,
-        GraphSession(prune_to_outputs(model, ["normals"]), session_options(1)).run(BODY, query)["normals"],
+        GraphSession(prune_to_outputs(model, ["normals"])).run(BODY, query)["normals"],
     )
 
 
