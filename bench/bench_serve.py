@@ -1,14 +1,15 @@
-"""Benchmark ngif-serve end to end over loopback HTTP.
+"""Benchmark ngif-serve end to end over loopback HTTP, on one or more backends (``--device``).
 
-Prints, in one run: a fixed GEMM yardstick (to compare machines); the SDF graph's points/s by
-chunk size (``--chunk-points``), as served (chunks side by side) and as one multi-threaded call;
-p50/p95 latency of ``POST /animate`` at 128³ and 256³ (p50 also in yardsticks; goal at 256³: ≤ 1.0)
-with the per-stage breakdown from ``Server-Timing``; network queries against dense grids;
-throughput at client concurrency 1, 2, 4.
+Prints, in one run: a fixed GEMM yardstick (to compare machines); then per device the SDF graph's
+points/s by chunk size (``--chunk-points``), as served (chunks side by side) and as one
+multi-threaded call; p50/p95 latency of ``POST /animate`` at 128³ and 256³ (p50 also in
+yardsticks; goal at 256³: ≤ 1.0) with the per-stage breakdown from ``Server-Timing``; network
+queries against dense grids; throughput at client concurrency 1, 2, 4 (``--throughput-requests 0``:
+none); and last a table of the devices side by side.
 
     python bench/bench_serve.py                      # the fake model (tests/serve/fake_model.py)
     python bench/bench_serve.py --fake-mlp-width 256 # fake with ≈1 MFLOP/point of MLP per branch
-    python bench/bench_serve.py --model ngif_serve/models/default.onnx
+    python bench/bench_serve.py --model ngif_serve/models/default.onnx --devices cpu openvino
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,18 +33,21 @@ from serve_helpers import ServerProcess, animate
 from yardstick import Yardstick, measure_yardstick
 
 from ngif_serve.api.settings import Settings
+from ngif_serve.engine.backends import BACKENDS
 from ngif_serve.engine.graph_cut import prune_to_outputs
 from ngif_serve.engine.model_file import read_model
-from ngif_serve.engine.runtime import Body, GraphSession, ModelRuntime, session_options
+from ngif_serve.engine.runtime import Body, GraphSession, ModelRuntime
 
 STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
+RESOLUTIONS = (128, 256)
 
 
 def percentile(values: list[float], q: float) -> float:
     return float(np.percentile(values, q))
 
 
-def latency(port: int, resolution: int, repeats: int, yardstick: Yardstick) -> None:
+def latency(port: int, resolution: int, repeats: int, yardstick: Yardstick) -> float:
+    """Print the latency figures at ``resolution``; return the p50 (s)."""
     names = list(POSES)
     stages: dict[str, list[float]] = {s: [] for s in STAGES}
     by_pose: dict[str, list[float]] = {name: [] for name in names}
@@ -72,15 +77,17 @@ def latency(port: int, resolution: int, repeats: int, yardstick: Yardstick) -> N
             f"    {name:15s} {statistics.median(by_pose[name]):8.1f} ms   {grid:9,} + {normals:7,}"
             f"   {dense / grid:5.1f}× / {cube / grid:5.1f}×"
         )
+    return p50 / 1e3
 
 
-def network_rate(model_path: Path, threads: int) -> None:
-    """Points/s of the SDF-only graph by chunk size, as the server runs it (chunks side by side on
-    ``threads`` single-core calls) and as one call after another on ``threads`` intra-op threads."""
+def network_rate(model_path: Path, threads: int, device: str, chunks: list[int]) -> dict[int, float]:
+    """Points/s of the SDF-only graph on ``device`` by chunk size, as the server runs it (chunks side
+    by side on ``threads`` single-core calls) and as one call after another on ``threads`` cores;
+    returns the served points/s by chunk size."""
     model, info = read_model(model_path)
     body = Body.of(POSES["walk"], [0.0] * 10, [0.0, 0.0, 0.0])
-    runtime = ModelRuntime(model, info, threads, 1)
-    intra = GraphSession(prune_to_outputs(model, ["sdf"]), session_options(threads))
+    runtime = ModelRuntime(model, info, threads, 1, backend=device)
+    intra = GraphSession(prune_to_outputs(model, ["sdf"]), device, call_threads=threads)
     joints = runtime.joints(body)
     rng = np.random.default_rng(0)
     low, high = joints.min(0) - info.bounds_margin, joints.max(0) + info.bounds_margin
@@ -91,14 +98,17 @@ def network_rate(model_path: Path, threads: int) -> None:
             intra.run(body, points[start : start + chunk])
 
     print(f"\nSDF graph points/s by chunk size ({len(points):,} points, {threads} threads, best of 3)")
-    for chunk in (1024, 4096, 16384):
+    rates = {}
+    for chunk in chunks:
         runtime.chunk_points = chunk  # the same sessions, only the split of the points changes
         served = min(_timed(lambda: runtime.sdf(body, points, lambda: None)) for _ in range(3))
         serial = min(_timed(lambda c=chunk: one_after_another(c)) for _ in range(3))
+        rates[chunk] = len(points) / served
         print(
-            f"  chunk {chunk:6d}: side by side (served) {len(points) / served:10,.0f}   "
+            f"  chunk {chunk:6d}: side by side (served) {rates[chunk]:10,.0f}   "
             f"one call on {threads} threads {len(points) / serial:10,.0f}   ({serial / served:.2f}×)"
         )
+    return rates
 
 
 def _timed(fn: Callable[[], object]) -> float:
@@ -108,6 +118,8 @@ def _timed(fn: Callable[[], object]) -> float:
 
 
 def throughput(port: int, resolution: int, requests: int) -> None:
+    if not requests:
+        return
     print(f"\nthroughput at {resolution}³ ({requests} requests per level)")
     poses = list(POSES.values())
     for concurrency in (1, 2, 4):
@@ -123,6 +135,49 @@ def throughput(port: int, resolution: int, requests: int) -> None:
         print(f"  concurrency {concurrency}: {requests / wall:6.2f} req/s  (statuses {sorted(set(codes))})")
 
 
+@dataclass(frozen=True)
+class DeviceRun:
+    """One device's summary figures."""
+
+    points_per_s: float  # the SDF graph as served, at the server's chunk size
+    p50_s: dict[int, float]  # resolution → p50 latency of POST /animate
+
+
+def run_device(
+    device: str, model: Path, server_args: list[str], args: argparse.Namespace, yardstick: Yardstick
+) -> DeviceRun:
+    """Every figure of one device: network rate, latency at 128³ and 256³, throughput."""
+    print(f"\n=== --device {device}")
+    chunk = int(args.chunk_points or Settings().chunk_points)
+    rates = network_rate(
+        model, int(args.threads or Settings().threads), device, sorted({1024, 4096, 16384, chunk})
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        srv = ServerProcess(Path(tmp), *server_args, "--device", device)
+        try:
+            print(
+                f"server: --max-inflight {args.max_inflight}"
+                + (f" --threads {args.threads}" if args.threads else "")
+            )
+            p50 = {r: latency(srv.port, r, args.repeats, yardstick) for r in RESOLUTIONS}
+            throughput(srv.port, args.throughput_resolution, args.throughput_requests)
+        finally:
+            srv.stop()
+    return DeviceRun(rates[chunk], p50)
+
+
+def summary(runs: dict[str, DeviceRun], yardstick: Yardstick) -> None:
+    """The devices side by side, with the p50s in yardsticks."""
+    print(f"\ndevices side by side ({yardstick})")
+    head = "".join(f"   p50 {r}³ (ms, ×yd)" for r in RESOLUTIONS)
+    print(f"  {'device':10s} {'SDF pts/s':>12s}{head}")
+    for device, run in runs.items():
+        cells = "".join(
+            f"   {run.p50_s[r] * 1e3:8.0f} {yardstick.ratio(run.p50_s[r]):6.2f}" for r in RESOLUTIONS
+        )
+        print(f"  {device:10s} {run.points_per_s:12,.0f}{cells}")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", type=Path, help="ONNX model (default: build the fake model)")
@@ -135,6 +190,7 @@ def main() -> None:
     p.add_argument("--threads", default=None, help="server --threads (default: the server's)")
     p.add_argument("--chunk-points", default=None, help="server --chunk-points (default: the server's)")
     p.add_argument("--fine-band-lipschitz", default=None, help="server --fine-band-lipschitz")
+    p.add_argument("--devices", nargs="+", choices=BACKENDS, default=["cpu"], help="server --device, in turn")
     args = p.parse_args()
 
     yardstick = measure_yardstick()
@@ -159,18 +215,8 @@ def main() -> None:
             server_args += ["--chunk-points", args.chunk_points]
         if args.fine_band_lipschitz:
             server_args += ["--fine-band-lipschitz", args.fine_band_lipschitz]
-        network_rate(model, int(args.threads or Settings().threads))
-        srv = ServerProcess(Path(tmp), *server_args)
-        try:
-            print(
-                f"server: --max-inflight {args.max_inflight}"
-                + (f" --threads {args.threads}" if args.threads else "")
-            )
-            for resolution in (128, 256):
-                latency(srv.port, resolution, args.repeats, yardstick)
-            throughput(srv.port, args.throughput_resolution, args.throughput_requests)
-        finally:
-            srv.stop()
+        runs = {device: run_device(device, model, server_args, args, yardstick) for device in args.devices}
+    summary(runs, yardstick)
 
 
 if __name__ == "__main__":
