@@ -18,7 +18,7 @@ import onnx
 
 from ngif_serve.engine.backends import open_graph
 from ngif_serve.engine.graph_cut import prune_to_outputs
-from ngif_serve.engine.model_file import ModelInfo, check_reference, read_model
+from ngif_serve.engine.model_file import ModelError, ModelInfo, check_reference, read_model
 
 
 @dataclass(frozen=True)
@@ -146,5 +146,8 @@ def load_runtime(
     the backend cannot run here)."""
     model, info = read_model(path)
     runtime = ModelRuntime(model, info, threads, chunk_points, count, backend)
-    check_reference(info, runtime.outputs)
+    try:
+        check_reference(info, runtime.outputs)
+    except ModelError as exc:
+        raise ModelError(f"{exc} (backend {backend})") from None
     return runtime

@@ -102,7 +102,8 @@ def test_a_backend_past_the_parity_bounds_is_refused(
         return
     with pytest.raises(ModelError, match="outputs at the reference inputs differ") as caught:
         load_runtime(BUNDLED["tight"], 1, 4096)
-    assert refused in str(caught.value) and len(str(caught.value).splitlines()) == 1
+    message = str(caught.value)
+    assert refused in message and message.endswith("(backend cpu)") and len(message.splitlines()) == 1
 
 
 @no_cuda
