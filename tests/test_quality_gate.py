@@ -15,6 +15,7 @@ import trimesh
 from ngif_export.metadata import file_sha256
 from ngif_serve.api.settings import default_model_path
 from ngif_serve.engine.contract import CHECKPOINT_KEY
+from ngif_serve.engine.integrity import SDF_TOLERANCE
 from ngif_serve.engine.model_file import read_model
 from ngif_serve.engine.pipeline import Meshing
 from ngif_serve.engine.runtime import Body, ModelRuntime
@@ -31,7 +32,6 @@ BUNDLED = {  # garment → (checkpoint, its bundled export)
     "dress": (REPO / "models" / "default" / "model.pt", default_model_path()),
     "tight": (REPO / "models" / "tight" / "model.pt", default_model_path().with_name("tight.onnx")),
 }
-SDF_TOLERANCE = 1e-4  # metres, the exporter's parity bound
 
 
 def _held_out_points(betas: np.ndarray, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
