@@ -53,7 +53,15 @@ def test_metrics_label_only_known_methods_and_routes(server: ServerProcess) -> N
     methods = set(re.findall(r'^ngif_requests_total\{method="([^"]*)"', text, re.M))
     routes = set(re.findall(r'^ngif_request\w*\{[^}]*route="([^"]*)"', text, re.M))
     assert "other" in methods and methods <= {*KNOWN_METHODS, "other"}
-    known = {"/animate", "/", "/static", "/metrics", "/openapi.json", "/v2/models/{name}"}
+    known = {
+        "/animate",
+        "/animate/sequence",
+        "/",
+        "/static",
+        "/metrics",
+        "/openapi.json",
+        "/v2/models/{name}",
+    }
     assert "unmatched" in routes and routes <= {*known, "/v2/health/live", "/v2/health/ready", "unmatched"}
     assert len(text.encode()) < 100_000
 
