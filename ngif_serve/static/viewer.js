@@ -44,19 +44,25 @@ window.addEventListener("error", (e) => recordError(`error: ${e.message}`));
 window.addEventListener("unhandledrejection", (e) => recordError(`error: ${e.reason}`));
 
 // --- controls -----------------------------------------------------------------------------
-for (const [label, , , , min, max] of SLIDERS) {
+// A labelled range input with its value shown beside it, in the panel section `parent`; on input,
+// `changed(value)` then a new mesh request.
+function sliderRow(parent, label, min, max, step, changed) {
   const row = document.createElement("label");
   row.className = "slider";
-  row.innerHTML = `<span>${label}</span><input type="range" min="${min}" max="${max}" step="1" value="0"><output>0</output>`;
+  row.innerHTML = `<span>${label}</span><input type="range" min="${min}" max="${max}" step="${step}" value="0"><output>0</output>`;
   const input = row.querySelector("input");
   const output = row.querySelector("output");
   input.addEventListener("input", () => {
-    values[label] = Number(input.value);
+    changed(Number(input.value));
     output.textContent = input.value;
     request();
   });
-  inputs[label] = { input, output };
-  document.getElementById("sliders").append(row);
+  document.getElementById(parent).append(row);
+  return { input, output };
+}
+
+for (const [label, , , , min, max] of SLIDERS) {
+  inputs[label] = sliderRow("sliders", label, min, max, 1, (value) => { values[label] = value; });
 }
 
 function setValues(preset) {
@@ -292,21 +298,10 @@ motionFile.addEventListener("change", () => {
 // --- body shape: β1…β3 sliders from the model's subject's betas; the server flags untrained shapes ----
 let defaultBetas = new Array(10).fill(0);
 let betas = null; // the defaults with the sliders' values, once a slider moved
-const shapeInputs = [0, 1, 2].map((i) => {
-  const row = document.createElement("label");
-  row.className = "slider";
-  row.innerHTML = `<span>β${i + 1}</span><input type="range" min="-3" max="3" step="0.1" value="0"><output>0</output>`;
-  const input = row.querySelector("input");
-  const output = row.querySelector("output");
-  input.addEventListener("input", () => {
-    betas ??= [...defaultBetas];
-    betas[i] = Number(input.value);
-    output.textContent = input.value;
-    request();
-  });
-  document.getElementById("shape").append(row);
-  return { input, output };
-});
+const shapeInputs = [0, 1, 2].map((i) => sliderRow("shape", `β${i + 1}`, -3, 3, 0.1, (value) => {
+  betas ??= [...defaultBetas];
+  betas[i] = value;
+}));
 const shapeLoaded = fetch("/v2/models/ngif").then((r) => (r.ok ? r.json() : null)).then((info) => {
   const given = info?.parameters?.metadata?.["ngif.default_betas"];
   if (Array.isArray(given) && given.length === 10) defaultBetas = given.map(Number);
