@@ -21,7 +21,7 @@ import torch
 from ngif_train.body.smpl_tree import NUM_JOINTS
 from ngif_train.model.affine import repose
 from ngif_train.model.config import PriorConfig
-from ngif_train.model.features import squared_distances
+from ngif_train.model.features import DIST_EPS, squared_distances
 
 
 def farthest_points(vertices: np.ndarray, count: int) -> np.ndarray:
@@ -64,12 +64,12 @@ class AnchorPrior(torch.nn.Module):
 
     def forward(self, points: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
         """The prior's weights of posed points (B, N, 3) under transforms (B, 24, 4, 4)."""
-        a = self.posed_anchors(transforms)
-        p = points - transforms[:, None, 0, :3, 3]  # about the root: small numbers whatever the translation
+        root = transforms[:, None, 0, :3, 3]  # about the root: small numbers whatever the translation
+        a, p = self.posed_anchors(transforms).double(), (points - root).double()
         # float64: in float32 the expansion cancels near an anchor (‖p‖² ≈ 1 m², d² ≈ 1e-4 m²) and
         # would move the sharp kernel's weights by up to 1e-3
-        squared = squared_distances(p.double(), a.double()).to(p.dtype)
-        d = torch.sqrt(squared.clamp_min(0.0) + 1e-12)
-        nearest = d.min(-1, keepdim=True).values
-        width = self.config.floor + self.config.spread * nearest
-        return torch.softmax(-(d - nearest) / width, -1) @ self.anchor_weights
+        squared = squared_distances(p, a, DIST_EPS).to(points.dtype)
+        d = torch.sqrt(squared.clamp_min(DIST_EPS))
+        width = self.config.floor + self.config.spread * d.min(-1, keepdim=True).values
+        # softmax(−(d − d_min)/h) = softmax(−d/h): the softmax removes its maximum itself
+        return torch.softmax(d * (-1.0 / width), -1) @ self.anchor_weights

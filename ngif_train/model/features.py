@@ -9,18 +9,19 @@ import torch
 
 from ngif_train.body.smpl_tree import NUM_JOINTS
 
-_DIST_EPS = 1e-12  # inside the square root: finite gradients at a joint
+DIST_EPS = 1e-12  # inside the square root: finite gradients where a distance is 0
 
 
-def squared_distances(points: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
-    """‖p − q‖² (B, N, M) of points (B, N, 3) to others (B, M, 3) as ‖p‖² − 2 p·q + ‖q‖²: one
-    matrix product instead of an (N, M, 3) broadcast (which onnxruntime runs several times slower).
+def squared_distances(points: torch.Tensor, others: torch.Tensor, eps: float = 0.0) -> torch.Tensor:
+    """‖p − q‖² + eps (B, N, M) of points (B, N, 3) to others (B, M, 3) as one matrix product of the
+    augmented coordinates [p, ‖p‖², 1]·[−2q, 1, ‖q‖² + eps]: no (N, M, 3) broadcast (which
+    onnxruntime runs several times slower) and no (N, M) sums after the product.
     Keep both sets near the origin (it cancels ≈ ‖p‖² · float epsilon)."""
-    return (
-        (points * points).sum(-1, keepdim=True)
-        - 2 * (points @ others.transpose(1, 2))
-        + (others * others).sum(-1)[:, None]
+    left = torch.cat([points, (points * points).sum(-1, keepdim=True), torch.ones_like(points[..., :1])], -1)
+    right = torch.cat(
+        [-2 * others, torch.ones_like(others[..., :1]), (others * others).sum(-1, keepdim=True) + eps], -1
     )
+    return left @ right.transpose(1, 2)
 
 
 def joint_distances(points: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
@@ -31,7 +32,7 @@ def joint_distances(points: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
     """
     origin = joints[:, :1]
     p, j = points - origin, joints - origin
-    return torch.sqrt(squared_distances(p, j).clamp_min(0) + _DIST_EPS)
+    return torch.sqrt(squared_distances(p, j, DIST_EPS).clamp_min(DIST_EPS))
 
 
 def joint_frames(points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:

@@ -18,13 +18,15 @@ _TRANSFORM = 2 * 9 + 2 * 9  # root-frame rotation of p and the un-posing 3×3 pr
 _JOINT_FRAMES = 2 * 9 * NUM_JOINTS  # the point rotated into each joint frame (skinning_parts)
 _POSE = 2 * (NUM_JOINTS - 1) * POSE_COND_DIM  # w∘θ as one product with the block matrix of θ
 _CHAIN = 2 * NUM_JOINTS * NUM_JOINTS  # weights summed down the kinematic chain (pose_chain)
-_PRIOR = 2 * 2 * 3 * NUM_JOINTS  # the capsule prior: (p − a)·d and p·a against the 24 capsules
+_PAIR = 2 * 5  # a squared distance as [p, ‖p‖², 1]·[−2q, 1, ‖q‖²] (features.squared_distances)
+_DISTANCES = _PAIR * NUM_JOINTS  # distances to the 24 joints (f_w's feature, f_def's and f_CSDF's)
+_PRIOR = (2 * 3 + _PAIR) * NUM_JOINTS  # the capsule prior: (p − a)·d and ‖p − a‖² for the 24 capsules
 _CYCLE = _PRIOR + _BLEND + 2 * 9  # cycle distance: the capsule prior at p̄, its transform blend, re-posing p̄
 
 
 def _anchor_prior(anchors: int) -> int:
-    """The anchor prior: p·a against every posed anchor, then the kernel times their weights."""
-    return 2 * 3 * anchors + 2 * anchors * NUM_JOINTS
+    """The anchor prior: ‖p − a‖² to every posed anchor, then the kernel times their weights."""
+    return _PAIR * anchors + 2 * anchors * NUM_JOINTS
 
 
 @dataclass(frozen=True)
@@ -78,7 +80,9 @@ def count_flops(config: ModelConfig) -> FlopCount:
         + _POSE
         + (_CHAIN if config.pose_chain else 0)
         + (_CYCLE if prior and (config.cycle_gate is not None or config.cycle_feature) else 0)
-        + (_JOINT_FRAMES if frames else 0),
+        + (_JOINT_FRAMES if frames else 0)
+        + _DISTANCES
+        * (1 + int(config.skinning is not None and not frames) + int(config.displacement is not None)),
         displacement=_net(config.displacement, cond, 3) + _net(config.shape_displacement, NUM_BETAS, 3),
         sdf=_net(config.sdf, sdf_cond, 1),
         normals=_net(config.normals, sdf_cond, 3),

@@ -103,4 +103,4 @@ class SkinningPrior(torch.nn.Module):
         s = self.surface_distance(points, transforms) + 1e3 * self.absent  # no part: never nearest
         nearest = s.min(-1, keepdim=True).values
         width = (self.config.floor if floor is None else floor) + self.config.spread * nearest.clamp_min(0.0)
-        return torch.softmax(-(s - nearest) / width, -1)
+        return torch.softmax(s * (-1.0 / width), -1)  # = softmax(−(s − nearest)/width)
