@@ -45,10 +45,12 @@ def mesh_vertex_normals(mesh: Mesh) -> np.ndarray:
     v = mesh.vertices.astype(np.float64)
     f = mesh.faces.astype(np.int64)
     cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    out = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(out, f[:, k], cross)
-    return out
+    corner = f.reshape(
+        -1
+    )  # each face's normal goes to its 3 corners (bincount: many times np.add.at's speed)
+    return np.stack(
+        [np.bincount(corner, np.repeat(cross[:, k], 3), minlength=len(v)) for k in range(3)], axis=1
+    )
 
 
 def unit_normals(candidate: np.ndarray, fallback: np.ndarray) -> np.ndarray:

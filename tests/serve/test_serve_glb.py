@@ -1,4 +1,4 @@
-"""GLB encoding, decoding with trimesh, the Khronos validator, and the unit-normal guard."""
+"""GLB encoding, decoding with trimesh, the Khronos validator, mesh normals, the unit-normal guard."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import trimesh
 from serve_helpers import validate_glb
 
 from ngif_serve.engine.glb import encode_glb
-from ngif_serve.engine.meshing import unit_normals
+from ngif_serve.engine.meshing import Mesh, mesh_vertex_normals, unit_normals
 
 
 def tetra() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -46,3 +46,14 @@ def test_unit_normals_guard() -> None:
     out = unit_normals(candidate, fallback)
     np.testing.assert_allclose(out, [[0, 0, 1], [1, 0, 0], [0, 0, -1], [0, 1, 0], [0, 1, 0]])
     assert out.dtype == np.float32
+
+
+def test_mesh_vertex_normals_sum_each_vertexs_area_weighted_face_normals() -> None:
+    sphere = trimesh.creation.icosphere(3)
+    sphere.vertices[:, 0] *= 1.5  # faces of unequal areas
+    mesh = Mesh(sphere.vertices.astype(np.float32), sphere.faces.astype(np.uint32))
+    tri = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    expected = np.zeros((len(mesh.vertices), 3))
+    for face, normal, area in zip(tri.faces, tri.face_normals, tri.area_faces, strict=True):
+        expected[face] += 2 * area * normal
+    np.testing.assert_allclose(mesh_vertex_normals(mesh), expected, rtol=1e-5, atol=1e-9)
