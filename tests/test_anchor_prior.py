@@ -90,7 +90,7 @@ def test_a_model_with_anchors_starts_from_them_and_keeps_the_capsules_for_the_ga
     index = np.arange(0, len(body.vertices), 7)
     _, _, transforms, posed = _posed(body, index, "kick", 6)
     joints, _ = model.skeleton(*_pose_args("kick", 6, body))
-    weights, residual = model.skinning_weights(posed, joints, transforms)
+    weights, residual = model.skinning_weights(posed, joints, transforms, torch.zeros(1, 10))
     assert torch.count_nonzero(residual) == 0
     expected = torch.softmax(torch.log(model.anchor_prior(posed, transforms) + 1e-3), -1)
     assert torch.allclose(weights, expected, atol=1e-6)

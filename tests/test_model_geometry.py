@@ -151,7 +151,7 @@ def test_part_skinning_logit_depends_only_on_its_own_bone() -> None:
         logits_a = model.skinning(frames_a)[..., j]
         logits_b = model.skinning(joint_frames(moved, joints_b, tf_b))[..., j]
         assert torch.allclose(logits_a, logits_b, atol=1e-4)
-    weights = model.blend_weights(points, joints_a, tf_a)
+    weights = model.blend_weights(points, joints_a, tf_a, torch.zeros(1, 10))
     assert torch.allclose(weights.sum(-1), torch.ones(1, 30), atol=1e-6)
 
 

@@ -67,14 +67,14 @@ def test_zero_residual_is_the_prior_and_the_residual_is_bounded(body, kick) -> N
     model.set_body(body.vertices, body.weights)
     _, _, joints, transforms = kick
     points = joints[:, None, 0] + torch.randn(1, 500, 3) * 0.4
-    weights, residual = model.skinning_weights(points, joints, transforms)
+    weights, residual = model.skinning_weights(points, joints, transforms, torch.zeros(1, 10))
     prior = model.prior(points, transforms)
     assert torch.count_nonzero(residual) == 0  # a new model starts from the prior itself
     assert torch.allclose(weights, torch.softmax(torch.log(prior + 1e-3), -1), atol=1e-6)
     with torch.no_grad():  # any f_w output moves each log-weight by at most ±bound
         for p in model.skinning.parameters():
             p.normal_(0, 30)
-    weights, residual = model.skinning_weights(points, joints, transforms)
+    weights, residual = model.skinning_weights(points, joints, transforms, torch.zeros(1, 10))
     bound = model.prior.config.residual_bound
     assert residual.abs().max() <= bound + 1e-5 and residual.abs().max() > 0.5 * bound
     ratio = torch.log(weights) - torch.log(prior + 1e-3)
@@ -114,7 +114,7 @@ def _folded(model: NeuralGIF, pose: torch.Tensor, points: torch.Tensor) -> torch
     _, transforms = model.skeleton(pose, torch.zeros(1, 10), torch.zeros(1, 3))
     assert model.prior is not None and model.config.cycle_gate is not None
     canonical, _ = unpose(points, model.prior(points, transforms), transforms)
-    return model.cycle_distance(points, canonical, transforms) > model.config.cycle_gate
+    return model.cycle_distance(points, canonical, transforms, torch.zeros(1, 10)) > model.config.cycle_gate
 
 
 def test_cycle_gate_removes_folded_free_space_but_keeps_the_body(body, walk_fold) -> None:

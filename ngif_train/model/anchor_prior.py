@@ -13,15 +13,19 @@ limbs around the point. Unlike the capsule prior (`ngif_train.model.skinning_pri
 body's wide blends across the joints, which clothing that moves with the skin follows. Per point
 it costs a (3 × V) and a (V × 24) matrix product (≈ 0.055 MFLOP at V = 1024); it traces to
 standard ONNX.
+
+A multi-shape prior (`shapes=True`) keeps each anchor's canonical place as a linear function of β,
+fitted over the training bodies (`shape_fit`), and moves the anchors with the query's β.
 """
 
 import numpy as np
 import torch
 
-from ngif_train.body.smpl_tree import NUM_JOINTS
+from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS
 from ngif_train.model.affine import repose
 from ngif_train.model.config import PriorConfig
 from ngif_train.model.features import squared_distances
+from ngif_train.model.shape_fit import fit_linear_in_betas
 
 
 def farthest_points(vertices: np.ndarray, count: int) -> np.ndarray:
@@ -39,32 +43,53 @@ def farthest_points(vertices: np.ndarray, count: int) -> np.ndarray:
 class AnchorPrior(torch.nn.Module):
     """Prior blend weights (B, N, 24) of posed points from the body's posed anchor vertices."""
 
-    def __init__(self, config: PriorConfig) -> None:
+    def __init__(self, config: PriorConfig, shapes: bool = False) -> None:
         super().__init__()
         self.config = config
         self.register_buffer("anchors", torch.zeros(config.anchors, 3))  # canonical places
         self.register_buffer("anchor_weights", torch.zeros(config.anchors, NUM_JOINTS))
+        # (V, 3, 10) metres per unit β; None (no state_dict entry) in a single-shape prior
+        self.anchor_dirs: torch.Tensor | None
+        self.register_buffer("anchor_dirs", torch.zeros(config.anchors, 3, NUM_BETAS) if shapes else None)
 
     @torch.no_grad()
-    def set_body(self, vertices: np.ndarray, weights: np.ndarray) -> None:
-        """Choose the anchors on a canonical body: vertices (V, 3), skinning weights (V, 24)."""
+    def set_body(self, vertices: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """Choose the anchors on a canonical body: vertices (V, 3), skinning weights (V, 24);
+        returns the chosen vertices' indices."""
         index = farthest_points(np.asarray(vertices, np.float64), self.config.anchors)
         if len(index) < self.config.anchors:
             raise ValueError(f"the body has {len(index)} vertices, fewer than {self.config.anchors} anchors")
         self.anchors.copy_(torch.as_tensor(vertices[index], dtype=torch.float32))
         self.anchor_weights.copy_(torch.as_tensor(weights[index], dtype=torch.float32))
+        return index
 
-    def posed_anchors(self, transforms: torch.Tensor) -> torch.Tensor:
-        """The anchors (B, V, 3) skinned by transforms (B, 24, 4, 4), relative to the root's place."""
+    @torch.no_grad()
+    def set_shapes(self, betas: np.ndarray, vertices: np.ndarray, weights: np.ndarray) -> None:
+        """Fit the anchors' places linearly in β over bodies of one topology — betas (S, 10),
+        vertices (S, V, 3), weights (S, V, 24); they are chosen on the fitted body at β = 0."""
+        assert self.anchor_dirs is not None, "a single-shape prior: use set_body"
+        base, dirs = fit_linear_in_betas(betas, np.asarray(vertices, np.float64))
+        index = self.set_body(base, np.asarray(weights, np.float64).mean(0))
+        self.anchor_dirs.copy_(torch.as_tensor(dirs[index], dtype=torch.float32))
+
+    def posed_anchors(self, transforms: torch.Tensor, betas: torch.Tensor | None = None) -> torch.Tensor:
+        """The anchors (B, V, 3) skinned by transforms (B, 24, 4, 4), relative to the root's place;
+        a multi-shape prior needs the bodies' betas (B, 10)."""
         batch = transforms.shape[0]
-        posed = repose(
-            self.anchors.expand(batch, -1, -1), self.anchor_weights.expand(batch, -1, -1), transforms
-        )
+        if self.anchor_dirs is None:
+            anchors = self.anchors.expand(batch, -1, -1)
+        else:
+            assert betas is not None, "a multi-shape prior needs betas"
+            anchors = self.anchors + torch.einsum("vck,bk->bvc", self.anchor_dirs, betas)
+        posed = repose(anchors, self.anchor_weights.expand(batch, -1, -1), transforms)
         return posed - transforms[:, None, 0, :3, 3]
 
-    def forward(self, points: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
-        """The prior's weights of posed points (B, N, 3) under transforms (B, 24, 4, 4)."""
-        a = self.posed_anchors(transforms)
+    def forward(
+        self, points: torch.Tensor, transforms: torch.Tensor, betas: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """The prior's weights of posed points (B, N, 3) under transforms (B, 24, 4, 4) (and betas
+        (B, 10) for a multi-shape prior)."""
+        a = self.posed_anchors(transforms, betas)
         p = points - transforms[:, None, 0, :3, 3]  # about the root: small numbers whatever the translation
         # float64: in float32 the expansion cancels near an anchor (‖p‖² ≈ 1 m², d² ≈ 1e-4 m²) and
         # would move the sharp kernel's weights by up to 1e-3

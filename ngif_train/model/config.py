@@ -73,7 +73,9 @@ class ModelConfig:
     with the prior's canonical weights it lands more than `cycle_gate` metres plus its distance
     away — is outside (`ngif_train.model.neural_gif`); None (the default) switches the gate off.
     cycle_feature: that cycle distance is an input of f_CSDF and f_norm (needs the skinning prior;
-    ignored without).
+    ignored without). betas_input: a multi-shape model (the paper's §3.4): β is an input of f_w,
+    f_def, f_CSDF and f_norm, and the skinning prior's canonical geometry follows β (fitted
+    linearly over the training bodies, `ngif_train.model.shape_fit`); off, one body shape.
     """
 
     skinning: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=4, octaves=4))
@@ -88,8 +90,13 @@ class ModelConfig:
     pose_chain: bool = True  # w∘θ weighs each joint by the point's weight on it and on its descendants
     cycle_gate: float | None = None  # m: sdf ≥ (cycle distance − this) (needs the skinning prior)
     cycle_feature: bool = True  # the cycle distance is an input of f_CSDF and f_norm
+    betas_input: bool = False  # multi-shape: β conditions every network and the prior
     base_frequency: float = math.pi  # rad/m of the lowest octave
     leaky_slope: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.betas_input and self.skinning_parts:
+            raise ConfigError("model.betas_input does not support skinning_parts (per-joint f_w)")
 
 
 def to_dict(config: Any) -> dict[str, Any]:

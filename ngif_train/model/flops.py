@@ -53,12 +53,17 @@ def _skinning(config: ModelConfig) -> int:
     if config.skinning is not None and config.skinning_parts:
         net = part_skinning_flops(config.skinning)
     else:
-        net = _net(config.skinning, NUM_JOINTS, NUM_JOINTS)
+        net = _net(config.skinning, NUM_JOINTS + _shape_inputs(config), NUM_JOINTS)
     if not _has_prior(config):
         return net
     assert config.skinning_prior is not None
     anchors = config.skinning_prior.anchors
     return net + (_anchor_prior(anchors) if anchors else _PRIOR)
+
+
+def _shape_inputs(config: ModelConfig) -> int:
+    """β's inputs to each network of a multi-shape model."""
+    return NUM_BETAS if config.betas_input else 0
 
 
 def _has_prior(config: ModelConfig) -> bool:
@@ -67,7 +72,7 @@ def _has_prior(config: ModelConfig) -> bool:
 
 def count_flops(config: ModelConfig) -> FlopCount:
     """FLOPs per point of each network of `config` as a grid query runs it."""
-    cond = POSE_COND_DIM + NUM_JOINTS
+    cond = POSE_COND_DIM + NUM_JOINTS + _shape_inputs(config)
     frames = config.skinning is not None and config.skinning_parts
     prior = _has_prior(config)
     sdf_cond = cond + int(prior and config.cycle_feature)

@@ -7,6 +7,8 @@
     d   = max(f_CSDF(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖, c/s]), c − g),  q = p̄ + Δp̄
     n   = normalise((Σ wᵢBᵢ)₃ₓ₃⁻ᵀ f_norm(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖, c/s]))
 
+A multi-shape model (`betas_input`) appends β to the conditioning of f_w, f_def, f_CSDF and f_norm,
+and its prior's anchors or capsules follow β (linear fits over the training bodies).
 Bᵢ include the translation, Jⱼ are the posed joints and J̄ⱼ the canonical (rest) joints of β;
 w_prior is the smooth body prior: the posed body's softly nearest anchor vertices (`anchor_prior`)
 or its parts' capsules (`skinning_prior`); without one, w = softmax(f_w(…)), the paper's. The
@@ -19,16 +21,18 @@ w' = w summed down the kinematic chain (`pose_chain`; without it w' = w, the pap
 Everything is batched tensor code without data-dependent control flow, so it traces to ONNX.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
+from ngif_train.body.body_model import BodyModel
 from ngif_train.body.skeleton import Skeleton, SkeletonData
 from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS
 from ngif_train.model.affine import apply_3x3, repose, unpose
 from ngif_train.model.anchor_prior import AnchorPrior
-from ngif_train.model.config import ModelConfig, PriorConfig
+from ngif_train.model.config import ConfigError, ModelConfig, PriorConfig
 from ngif_train.model.features import (
     chain_matrix,
     joint_distances,
@@ -75,7 +79,8 @@ class NeuralGIF(torch.nn.Module):
         super().__init__()
         self.config = config
         self.skeleton = Skeleton(skeleton)
-        cond = POSE_COND_DIM + NUM_JOINTS
+        shape_dims = NUM_BETAS if config.betas_input else 0
+        cond = POSE_COND_DIM + NUM_JOINTS + shape_dims
         prior = config.skinning_prior if config.skinning else None
         self.cycle_feature = config.cycle_feature and prior is not None
         sdf_cond = cond + int(self.cycle_feature)
@@ -83,7 +88,7 @@ class NeuralGIF(torch.nn.Module):
         if config.skinning and config.skinning_parts:
             self.skinning = PartSkinning(config.skinning, config)
         elif config.skinning:
-            self.skinning = Field(config.skinning, config, NUM_JOINTS, NUM_JOINTS)
+            self.skinning = Field(config.skinning, config, NUM_JOINTS + shape_dims, NUM_JOINTS)
         self.displacement = Field(config.displacement, config, cond, 3) if config.displacement else None
         self.sdf_net = Field(config.sdf, config, sdf_cond, 1)
         self.normal_net = Field(config.normals, config, sdf_cond, 3) if config.normals else None
@@ -94,11 +99,12 @@ class NeuralGIF(torch.nn.Module):
             self.register_buffer("chain", chain_matrix(self.skeleton.parents), persistent=False)
         self.prior = None  # the capsules: the mapping's prior without anchors, and the cycle distance's
         self.anchor_prior = None
+        shapes = config.betas_input
         if prior is not None and prior.anchors:
-            self.anchor_prior = AnchorPrior(prior)
-            self.prior = SkinningPrior(PriorConfig())
+            self.anchor_prior = AnchorPrior(prior, shapes)
+            self.prior = SkinningPrior(PriorConfig(), shapes)
         elif prior is not None:
-            self.prior = SkinningPrior(prior)
+            self.prior = SkinningPrior(prior, shapes)
         for field in (self.displacement, self.shape_net):
             if field is not None:
                 field.mlp.zero_output()
@@ -106,22 +112,34 @@ class NeuralGIF(torch.nn.Module):
             self.skinning.mlp.zero_output()  # start from the prior itself
 
     def skinning_weights(
-        self, points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor
+        self, points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor, betas: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """Blend weights (B, N, 24) of posed points (B, N, 3), and f_w's residual on the prior."""
+        """Blend weights (B, N, 24) of posed points (B, N, 3) of bodies of shape betas (B, 10), and
+        f_w's residual on the prior."""
         if self.skinning is None:
             raise ValueError("this model has no skinning network: pass the blend weights explicitly")
         if isinstance(self.skinning, PartSkinning):
             logits = self.skinning(joint_frames(points, joints, transforms))
         else:
             local = root_frame(points, joints, transforms)
-            logits = self.skinning(local, l1_normalised(joint_distances(points, joints)))
+            cond = self._with_shape(l1_normalised(joint_distances(points, joints)), betas)
+            logits = self.skinning(local, cond)
         if self.config.skinning_prior is None:
             return torch.softmax(logits, -1), None
         bound = self.config.skinning_prior.residual_bound
         residual = bound * torch.tanh(logits / bound)
-        prior = self.prior_weights(points, transforms)
+        prior = self.prior_weights(points, transforms, betas)
         return torch.softmax(torch.log(prior + _PRIOR_EPS) + residual, -1), residual
+
+    def _with_shape(self, cond: torch.Tensor, betas: torch.Tensor) -> torch.Tensor:
+        """Per-point conditioning (B, N, C), with β (B, 10) appended in a multi-shape model."""
+        if not self.config.betas_input:
+            return cond
+        return torch.cat([cond, betas[:, None, :].expand(-1, cond.shape[1], -1)], -1)
+
+    def _shape(self, betas: torch.Tensor) -> torch.Tensor | None:
+        """β for the priors: only a multi-shape model's priors depend on it."""
+        return betas if self.config.betas_input else None
 
     def set_body(self, vertices: np.ndarray, weights: np.ndarray) -> None:
         """Fit the priors to the subject's canonical body: vertices (V, 3), skinning weights (V, 24)."""
@@ -129,15 +147,34 @@ class NeuralGIF(torch.nn.Module):
             if prior is not None:
                 prior.set_body(vertices, weights)
 
-    def prior_weights(self, points: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
-        """The mapping prior's weights (B, N, 24) of posed points (B, N, 3)."""
+    def set_bodies(self, bodies: Sequence[BodyModel]) -> None:
+        """Fit the priors to the training bodies: one for a single-shape model; for a multi-shape
+        one, any number of bodies of one mesh topology (their geometry linear in β)."""
+        if not self.config.betas_input:
+            if len(bodies) != 1:
+                raise ConfigError(f"{len(bodies)} body shapes need a multi-shape model (model.betas_input)")
+            self.set_body(bodies[0].vertices, bodies[0].weights)
+            return
+        if len({b.vertices.shape for b in bodies}) != 1:
+            raise ConfigError("the training bodies must share one mesh topology (same vertex count)")
+        betas = np.stack([b.betas for b in bodies])
+        vertices = np.stack([b.vertices for b in bodies])
+        weights = np.stack([b.weights for b in bodies])
+        for prior in (self.prior, self.anchor_prior):
+            if prior is not None:
+                prior.set_shapes(betas, vertices, weights)
+
+    def prior_weights(
+        self, points: torch.Tensor, transforms: torch.Tensor, betas: torch.Tensor
+    ) -> torch.Tensor:
+        """The mapping prior's weights (B, N, 24) of posed points (B, N, 3) of shapes betas (B, 10)."""
         if self.anchor_prior is not None:
-            return self.anchor_prior(points, transforms)
+            return self.anchor_prior(points, transforms, self._shape(betas))
         assert self.prior is not None
-        return self.prior(points, transforms)
+        return self.prior(points, transforms, betas=self._shape(betas))
 
     def cycle_distance(
-        self, points: torch.Tensor, canonical: torch.Tensor, transforms: torch.Tensor
+        self, points: torch.Tensor, canonical: torch.Tensor, transforms: torch.Tensor, betas: torch.Tensor
     ) -> torch.Tensor:
         """‖LBS(p̄, w_prior^rest(p̄)) − p‖ (B, N): how far the un-posed point p̄, re-posed with the
         prior's weights *at its canonical place*, lands from the posed point p. Small on the body
@@ -145,14 +182,15 @@ class NeuralGIF(torch.nn.Module):
         bones folded free space into the canonical body (a ghost)."""
         rest = torch.eye(4, dtype=points.dtype, device=points.device).expand(transforms.shape)
         assert self.prior is not None
-        back = repose(canonical, self.prior(canonical, rest, floor=_GATE_FLOOR), transforms)
+        weights = self.prior(canonical, rest, floor=_GATE_FLOOR, betas=self._shape(betas))
+        back = repose(canonical, weights, transforms)
         return torch.sqrt(((back - points) ** 2).sum(-1) + _NORMAL_EPS)
 
     def blend_weights(
-        self, points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor
+        self, points: torch.Tensor, joints: torch.Tensor, transforms: torch.Tensor, betas: torch.Tensor
     ) -> torch.Tensor:
-        """f_w's blend weights (B, N, 24) of posed points (B, N, 3)."""
-        return self.skinning_weights(points, joints, transforms)[0]
+        """f_w's blend weights (B, N, 24) of posed points (B, N, 3) of shapes betas (B, 10)."""
+        return self.skinning_weights(points, joints, transforms, betas)[0]
 
     def query(
         self,
@@ -176,7 +214,7 @@ class NeuralGIF(torch.nn.Module):
         rest = self.skeleton.joints_rest(betas)
         residual = None
         if weights is None:
-            weights, residual = self.skinning_weights(points, joints, transforms)
+            weights, residual = self.skinning_weights(points, joints, transforms, betas)
         canonical, inv_rot = unpose(points, weights, transforms)
         pose_cond = weighted_pose(weights @ self.chain if self.config.pose_chain else weights, pose)
         origin = rest[:, None, 0]
@@ -184,18 +222,21 @@ class NeuralGIF(torch.nn.Module):
         if displacement and (self.displacement is not None or self.shape_net is not None):
             delta = torch.zeros_like(canonical)
             if self.displacement is not None:
-                cond = torch.cat([pose_cond, joint_distances(canonical, rest)], -1)
+                cond = self._with_shape(torch.cat([pose_cond, joint_distances(canonical, rest)], -1), betas)
                 delta = delta + self.displacement(canonical - origin, cond)
             if self.shape_net is not None:
                 shape = betas[:, None, :].expand(-1, points.shape[1], -1)
                 delta = delta + self.shape_net(canonical - origin, shape)
         q = canonical if delta is None else canonical + delta
         gated = gate and self.config.cycle_gate is not None and self.prior is not None
-        cycle = self.cycle_distance(points, canonical, transforms) if gated or self.cycle_feature else None
+        cycle = (
+            self.cycle_distance(points, canonical, transforms, betas) if gated or self.cycle_feature else None
+        )
         cond = torch.cat([pose_cond, joint_distances(q, rest)], -1)
         if self.cycle_feature:
             assert cycle is not None
             cond = torch.cat([cond, cycle[..., None] / _CYCLE_SCALE], -1)
+        cond = self._with_shape(cond, betas)  # β last in every network's input
         sdf = self.sdf_net(q - origin, cond)[..., 0]
         if gated:
             assert cycle is not None and self.config.cycle_gate is not None

@@ -18,7 +18,7 @@ def step_losses(
         _point_losses(model, batch, stage, train, terms)
     if w.skinning or w.canonical:
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
-        weights = model.blend_weights(batch.body_points, joints, transforms)
+        weights = model.blend_weights(batch.body_points, joints, transforms, batch.betas)
         if w.skinning:
             terms["skinning"] = ((weights - batch.body_weights) ** 2).sum(-1).mean()
         if w.canonical:
@@ -34,7 +34,7 @@ def _point_losses(
     w = stage.losses
     if not (w.sdf or w.normals or w.displacement):  # f_w alone (stage 1)
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
-        weights, residual = model.skinning_weights(batch.points, joints, transforms)
+        weights, residual = model.skinning_weights(batch.points, joints, transforms, batch.betas)
         if w.skinning_free:
             terms["skinning_free"] = _diffused_error(weights, batch)
         if w.residual:
