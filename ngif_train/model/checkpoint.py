@@ -4,7 +4,8 @@
     config                   the full run config (its "model" part builds the networks)
     state_dict               network weights (and the skeleton buffers)
     skeleton                 parents, rest_joints (24, 3), joint_dirs (24, 3, 10)
-    info                     subject betas, canonical bounds, bounds margin, provenance
+    info                     subject betas (a multi-shape model: the training shapes' mean, and
+                             their per-component range), bounds margin, provenance
     training (optional)      step, optimizer and RNG states: what `--resume` needs
 
 Saved with `torch.save` as plain containers and tensors, read back with `weights_only=True`
@@ -38,17 +39,23 @@ class CheckpointInfo:
     """What a trained model knows about its subject and where its surface lies.
 
     The surface of any pose lies inside the bounding box of the posed joints grown by
-    `bounds_margin` metres on every side.
+    `bounds_margin` metres on every side. `betas_range` is the per-component (min, max) of the
+    betas the model was trained on; left empty, the subject's betas (a single-shape model).
     """
 
     betas: tuple[float, ...]
     bounds_margin: float
     provenance: dict[str, Any] = field(default_factory=dict)
+    betas_range: tuple[tuple[float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.betas_range:
+            object.__setattr__(self, "betas_range", tuple((b, b) for b in self.betas))
 
     @property
-    def betas_range(self) -> tuple[tuple[float, float], ...]:
-        """Per-component (min, max) of the betas the model was trained on: the subject's betas."""
-        return tuple((b, b) for b in self.betas)
+    def multi_shape(self) -> bool:
+        """Whether the model was trained on more than one body shape."""
+        return any(lo != hi for lo, hi in self.betas_range)
 
     def posed_box(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(low, high) corners of the box that holds the surface for posed joints (24, 3)."""
@@ -88,7 +95,8 @@ def save_checkpoint(
             "betas": list(info.betas),
             "bounds_margin": info.bounds_margin,
             "provenance": info.provenance,
-        },
+        }
+        | ({"betas_range": [list(r) for r in info.betas_range]} if info.multi_shape else {}),
         "training": training,
     }
     buffer = io.BytesIO()
@@ -128,6 +136,7 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
             betas=tuple(float(b) for b in raw["betas"]),
             bounds_margin=float(raw["bounds_margin"]),
             provenance=dict(raw["provenance"]),
+            betas_range=tuple((float(lo), float(hi)) for lo, hi in raw.get("betas_range", ())),
         )
     except ConfigError as exc:  # e.g. a key of another ngif version's ModelConfig
         raise CheckpointError(f"{path}: its model config does not fit this ngif ({exc})") from exc

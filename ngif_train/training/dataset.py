@@ -1,4 +1,8 @@
-"""The training frames of a subject in memory, and random batches drawn from them.
+"""The training frames of one or more subjects in memory, and random batches drawn from them.
+
+Each subject is one body shape (its own betas, canonical body and skinning weights); frames of all
+subjects are pooled, and every batch frame carries its own betas. All subjects share one skeleton
+(rest joints and their β directions), which the model is built on.
 
 Per frame the SDF samples are split by σ into near (σ = 0.01) and far (σ = 0.1) sets, each
 truncated to the smallest count over the frames so that frames stack into one tensor. To these
@@ -10,6 +14,7 @@ Depending on the config, every point also carries the index of its nearest body 
 blend weights of ablation a) and its diffused body weights (the target of the `skinning_free` loss).
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,15 +53,17 @@ class Batch:
 
 @dataclass
 class _WeightLookups:
-    """One frame's posed body for the per-point weight attributes: nearest vertex, diffused weights."""
+    """One frame's posed body for the per-point weight attributes: nearest vertex (its row in the
+    pooled vertex table: the body's index + `offset`), diffused weights."""
 
     nearest: NearestBody | None
     diffused: DiffusedBody | None
+    offset: int
 
     def arrays(self, points: np.ndarray) -> dict[str, np.ndarray]:
         out = {}
         if self.nearest is not None:
-            out["vertex"] = self.nearest.indices(points)
+            out["vertex"] = self.nearest.indices(points) + np.int32(self.offset)
         if self.diffused is not None:
             out["diffused"] = self.diffused.weights(points).astype(np.float16)
         return out
@@ -77,33 +84,35 @@ class _PointSet:
 
 
 class TrainingData:
-    """All training frames of one subject (the motions of its split's "train" part)."""
+    """All training frames of one or more subjects (the motions of each split's "train" part)."""
 
     def __init__(
         self,
-        subject: SubjectDir,
-        frame_ids: tuple[str, ...],
-        body: BodyModel,
+        subjects: Sequence[SubjectDir],
+        frame_ids: Sequence[tuple[str, ...]],
+        bodies: Sequence[BodyModel],
         nearest: bool,
         diffused: bool,
         train: TrainConfig,
     ) -> None:
-        self.subject = subject
-        self.frame_ids = frame_ids
-        self.body = body
+        self.subjects = tuple(subjects)
+        self.bodies = tuple(bodies)
+        self.frame_ids = tuple(f for ids in frame_ids for f in ids)
+        self.frame_subject = tuple(i for i, ids in enumerate(frame_ids) for _ in ids)
         self.nearest = nearest
         self.diffused = diffused
+        self.vertex_offsets = np.cumsum([0] + [len(b.vertices) for b in self.bodies[:-1]])
         groups: dict[str, dict[str, list[np.ndarray]]] = {g: {} for g in ("near", "far", "surface", "body")}
         pose, betas, transl, joints, transforms = [], [], [], [], []
-        for frame_id in frame_ids:
-            s = FrameSamples.load(subject.sample_path(frame_id))
+        for frame_id, index in zip(self.frame_ids, self.frame_subject, strict=True):
+            s = FrameSamples.load(self.subjects[index].sample_path(frame_id))
             near = np.isclose(s.sigma, SIGMAS[0])
             sets = {
                 "near": (s.points[near], s.sdf[near], s.sdf_normals[near]),
                 "far": (s.points[~near], s.sdf[~near], s.sdf_normals[~near]),
                 "surface": (s.surface_points, np.zeros(len(s.surface_points), np.float32), s.surface_normals),
             }
-            lookups = self._lookups(s.pose, s.transl)
+            lookups = self._lookups(index, s.pose, s.transl)
             for name, (p, d, n) in sets.items():
                 _append(groups[name], points=p, sdf=d, normals=n, **lookups.arrays(p))
             _append(groups["body"], points=s.body_points, weights=s.body_weights)
@@ -111,17 +120,22 @@ class TrainingData:
             joints.append(s.joints), transforms.append(s.transforms)
         for name, group in groups.items():
             if min(len(a) for a in group["points"]) == 0:
-                raise DataError(f"{subject.root}: a training frame has no {name} samples")
+                raise DataError(f"{self._roots()}: a training frame has no {name} samples")
         self.sets = {name: _PointSet(group) for name, group in groups.items()}
         self.pose = torch.from_numpy(np.stack(pose))
         self.betas = torch.from_numpy(np.stack(betas))
         self.transl = torch.from_numpy(np.stack(transl))
         self.joints = torch.from_numpy(np.stack(joints))
         self.transforms = torch.from_numpy(np.stack(transforms))
-        self.vertex_weights = torch.from_numpy(body.weights.astype(np.float32))
+        self.vertex_weights = torch.from_numpy(
+            np.concatenate([b.weights for b in self.bodies]).astype(np.float32)
+        )
         self.bounds_margin = self._surface_excursion() + train.bounds_pad
         if train.box_samples:
             self.sets["box"] = self._box_samples(train.box_samples, train.seed)
+
+    def _roots(self) -> str:
+        return ", ".join(str(s.root) for s in self.subjects)
 
     def _surface_excursion(self) -> float:
         """Largest distance (m) by which a training surface point leaves its frame's joint box."""
@@ -129,23 +143,25 @@ class TrainingData:
         low, high = self.joints.amin(1, keepdim=True), self.joints.amax(1, keepdim=True)
         return float(torch.maximum(low - surface, surface - high).amax().clamp_min(0.0))
 
-    def _lookups(self, pose: np.ndarray, transl: np.ndarray) -> _WeightLookups:
-        """The body posed for one frame, ready for the weight look-ups the config needs."""
+    def _lookups(self, subject: int, pose: np.ndarray, transl: np.ndarray) -> _WeightLookups:
+        """Subject `subject`'s body posed for one frame, ready for the weight look-ups the config needs."""
+        body = self.bodies[subject]
         return _WeightLookups(
-            NearestBody(self.body, pose, transl) if self.nearest else None,
-            DiffusedBody(self.body, pose, transl) if self.diffused else None,
+            NearestBody(body, pose, transl) if self.nearest else None,
+            DiffusedBody(body, pose, transl) if self.diffused else None,
+            int(self.vertex_offsets[subject]),
         )
 
     def _box_samples(self, count: int, seed: int) -> _PointSet:
         """`count` points per frame uniform in the meshing box, with the scan's SDF and normals."""
         group: dict[str, list[np.ndarray]] = {}
-        for i, frame_id in enumerate(self.frame_ids):
+        for i, (frame_id, index) in enumerate(zip(self.frame_ids, self.frame_subject, strict=True)):
             rng = np.random.default_rng([seed, i])
             low = self.joints[i].amin(0).numpy() - self.bounds_margin
             high = self.joints[i].amax(0).numpy() + self.bounds_margin
             points = rng.uniform(low, high, size=(count, 3))
-            sdf, normals = signed_distance(points, self.subject.read_scan(frame_id))
-            lookups = self._lookups(self.pose[i].double().numpy(), self.transl[i].double().numpy())
+            sdf, normals = signed_distance(points, self.subjects[index].read_scan(frame_id))
+            lookups = self._lookups(index, self.pose[i].double().numpy(), self.transl[i].double().numpy())
             _append(
                 group,
                 points=points.astype(np.float32),
@@ -156,25 +172,31 @@ class TrainingData:
         return _PointSet(group)
 
     @classmethod
-    def load(cls, root: str | Path, config: RunConfig) -> "TrainingData":
-        """Read the subject at `root`; DataError/ConfigError (one line) when it cannot serve `config`."""
-        subject = SubjectDir(root)
-        if not subject.root.is_dir():
-            raise DataError(f"{subject.root}: data directory not found")
-        frame_ids = subject.frames("train")
-        if not frame_ids:
-            raise DataError(f"{subject.split_path}: the train motions have no frames")
-        missing = [f for f in frame_ids if not subject.sample_path(f).is_file()]
-        if missing:
-            raise DataError(
-                f"{subject.sample_path(missing[0])}: samples of {len(missing)} training frame(s) "
-                f"missing (run `ngif-data prepare {subject.root}`)"
-            )
+    def load(cls, roots: Path | Sequence[Path], config: RunConfig) -> "TrainingData":
+        """Read the subject(s) at `roots` (one directory per body shape); DataError/ConfigError (one
+        line) when they cannot serve `config`."""
+        roots = (roots,) if isinstance(roots, str | Path) else tuple(roots)
+        resolved = [Path(r).resolve() for r in roots]
+        if not roots or len(set(resolved)) != len(resolved):
+            raise DataError("give each subject directory once (at least one)")
+        subjects = [SubjectDir(r) for r in roots]
+        frame_ids = [_train_frames(s) for s in subjects]
         nearest = config.model.skinning is None
         diffused = any(s.losses.skinning_free for s in config.train.stages)
-        data = cls(subject, frame_ids, subject.read_body(), nearest, diffused, config.train)
+        bodies = [s.read_body() for s in subjects]
+        if len(bodies) > 1 and not config.model.betas_input:
+            raise ConfigError(
+                f"{len(bodies)} subjects (body shapes) need a multi-shape model: set model.betas_input"
+            )
+        data = cls(subjects, frame_ids, bodies, nearest, diffused, config.train)
         data.check(config)
         return data
+
+    @property
+    def betas_range(self) -> tuple[tuple[float, float], ...]:
+        """Per-component (min, max) of the subjects' betas."""
+        betas = np.stack([b.betas for b in self.bodies])
+        return tuple((float(lo), float(hi)) for lo, hi in zip(betas.min(0), betas.max(0), strict=True))
 
     def check(self, config: RunConfig) -> None:
         """ConfigError if `config` asks for more than the data holds; DataError if the stored joint
@@ -207,15 +229,29 @@ class TrainingData:
         for name, want, have, what in asks:
             if want > have:
                 raise ConfigError(f"train.{name} = {want} but the data has only {have} {what}")
-        joints, transforms = Skeleton(self.body.skeleton)(self.pose, self.betas, self.transl)
-        error = float(
-            torch.maximum((joints - self.joints).abs().amax(), (transforms - self.transforms).abs().amax())
-        )
-        if error > _FK_TOLERANCE:
-            raise DataError(
-                f"{self.subject.root}: stored joint transforms differ from the body's kinematics "
-                f"by {error:.2g} (samples prepared for another body?)"
+        first = self.bodies[0].skeleton
+        for subject, body in zip(self.subjects, self.bodies, strict=True):
+            skeleton = body.skeleton
+            if not (
+                skeleton.parents == first.parents
+                and np.allclose(skeleton.rest_joints, first.rest_joints, atol=1e-6)
+                and np.allclose(skeleton.joint_dirs, first.joint_dirs, atol=1e-6)
+            ):
+                raise DataError(f"{subject.root}: its skeleton differs from {self.subjects[0].root}'s")
+        joints, transforms = Skeleton(first)(self.pose, self.betas, self.transl)
+        for i, subject in enumerate(self.subjects):
+            mine = torch.as_tensor(np.equal(self.frame_subject, i))
+            error = float(
+                torch.maximum(
+                    (joints - self.joints)[mine].abs().amax(),
+                    (transforms - self.transforms)[mine].abs().amax(),
+                )
             )
+            if error > _FK_TOLERANCE:
+                raise DataError(
+                    f"{subject.root}: stored joint transforms differ from the body's kinematics "
+                    f"by {error:.2g} (samples prepared for another body?)"
+                )
 
     def sample(self, config: RunConfig, generator: torch.Generator) -> Batch:
         """A random batch: `frames_per_step` distinct frames, points drawn with replacement."""
@@ -246,6 +282,22 @@ class TrainingData:
             body_points=body["points"],
             body_weights=body["weights"],
         )
+
+
+def _train_frames(subject: SubjectDir) -> tuple[str, ...]:
+    """The ids of a subject's training frames; DataError unless all have prepared samples."""
+    if not subject.root.is_dir():
+        raise DataError(f"{subject.root}: data directory not found")
+    frame_ids = subject.frames("train")
+    if not frame_ids:
+        raise DataError(f"{subject.split_path}: the train motions have no frames")
+    missing = [f for f in frame_ids if not subject.sample_path(f).is_file()]
+    if missing:
+        raise DataError(
+            f"{subject.sample_path(missing[0])}: samples of {len(missing)} training frame(s) "
+            f"missing (run `ngif-data prepare {subject.root}`)"
+        )
+    return frame_ids
 
 
 def _append(group: dict[str, list[np.ndarray]], **arrays: np.ndarray) -> None:

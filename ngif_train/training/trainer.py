@@ -10,11 +10,13 @@ the current stage, the batch generator's state and the step all come from the ch
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from tqdm import tqdm
 
@@ -89,8 +91,8 @@ class Trainer:
         self.data = data
         self.run_dir = run_dir
         torch.manual_seed(config.train.seed)
-        self.model = NeuralGIF(config.model, data.body.skeleton)
-        self.model.set_body(data.body.vertices, data.body.weights)
+        self.model = NeuralGIF(config.model, data.bodies[0].skeleton)
+        self.model.set_bodies(data.bodies)
         self.generator = torch.Generator().manual_seed(config.train.seed)
         self.step = 0
         self.seconds = 0.0
@@ -183,9 +185,10 @@ class Trainer:
 
     def _save(self, final: bool, training: dict[str, Any] | None = None) -> Path:
         info = CheckpointInfo(
-            betas=tuple(float(b) for b in self.data.body.betas),
+            betas=tuple(float(b) for b in np.mean([b.betas for b in self.data.bodies], 0)),
             bounds_margin=self.data.bounds_margin,
             provenance=self._provenance(),
+            betas_range=self.data.betas_range,
         )
         config = to_dict(self.config)
         if final:
@@ -204,12 +207,18 @@ class Trainer:
         return path
 
     def _provenance(self) -> dict[str, Any]:
-        subject = self.data.subject
-        meta = subject.read_meta() if subject.meta_path.is_file() else {}
+        subjects = [
+            {
+                "data": str(s.root.resolve()),
+                "subject": str((s.read_meta() if s.meta_path.is_file() else {}).get("name", s.root.name)),
+                "train_motions": list(s.read_split().train),
+            }
+            for s in self.data.subjects
+        ]
+        # one subject: its entries at the top level; several: one list per entry
+        where = subjects[0] if len(subjects) == 1 else {k: [s[k] for s in subjects] for k in subjects[0]}
         return {
-            "data": str(subject.root.resolve()),
-            "subject": str(meta.get("name", subject.root.name)),
-            "train_motions": list(subject.read_split().train),
+            **where,
             "train_frames": len(self.data.frame_ids),
             "steps": self.step,
             "total_steps": self.config.train.total_steps,
@@ -221,10 +230,13 @@ class Trainer:
         }
 
 
-def open_run(config: RunConfig | None, data_dir: Path, run_dir: Path, resume: bool) -> Trainer:
-    """A Trainer for `run_dir`: a new run, or (with `resume`) the one it holds, whose stored config is
-    used unless `config` is given (then they must agree). A resume without a checkpoint starts anew
-    (with RUN_DIR/config.json when there is one)."""
+def open_run(
+    config: RunConfig | None, data_dirs: Path | Sequence[Path], run_dir: Path, resume: bool
+) -> Trainer:
+    """A Trainer for `run_dir` on the subject(s) in `data_dirs` (one per body shape): a new run, or
+    (with `resume`) the one it holds, whose stored config is used unless `config` is given (then
+    they must agree). A resume without a checkpoint starts anew (with RUN_DIR/config.json when
+    there is one)."""
     checkpoint_path = run_dir / CHECKPOINT
     previous = None
     if checkpoint_path.exists() or (run_dir / MODEL).exists():
@@ -248,4 +260,4 @@ def open_run(config: RunConfig | None, data_dir: Path, run_dir: Path, resume: bo
     config = config or RunConfig()
     check_config(config)
     run_dir.mkdir(parents=True, exist_ok=True)
-    return Trainer(config, TrainingData.load(data_dir, config), run_dir, previous)
+    return Trainer(config, TrainingData.load(data_dirs, config), run_dir, previous)
