@@ -1,4 +1,5 @@
-"""`ngif-data`: build a synthetic subject, prepare training samples, convert datasets, render PNGs."""
+"""`ngif-data`: build a synthetic subject or a shape set, prepare training samples, convert datasets,
+render PNGs."""
 
 import argparse
 import sys
@@ -66,6 +67,22 @@ def _parser() -> argparse.ArgumentParser:
     synth_args(s)
     worker_args(s)
 
+    s = sub.add_parser(
+        "build-shapes",
+        help="build a shape set for a multi-shape model: one subject per body shape, and a manifest",
+    )
+    s.add_argument("--out", type=Path, required=True, help="shape-set directory to write (or complete)")
+    s.add_argument(
+        "--garment", choices=GARMENTS, default="none", help="what every shape wears (default: none)"
+    )
+    s.add_argument(
+        "--frames", type=int, help="frames per training motion (default: each motion's own count, 8 to 20)"
+    )
+    s.add_argument(
+        "--test-frames", type=int, default=4, help="frames per held-out motion of the test shapes (default 4)"
+    )
+    worker_args(s)
+
     s = sub.add_parser("render", help="render frames of a subject or mesh files to one PNG (front and side)")
     s.add_argument("--subject", type=Path, help="subject directory whose scans to render")
     s.add_argument("--frames", nargs="+", default=[], metavar="ID", help="frame ids of --subject to render")
@@ -115,6 +132,26 @@ def _prepare(subject: Path, seed: int, workers: int, quiet: bool) -> None:
     )
 
 
+def _build_shapes(args: argparse.Namespace) -> None:
+    from ngif_train.data.shape_set import build_shape_set, default_shapes
+
+    if (args.frames is not None and args.frames < 1) or args.test_frames < 1:
+        raise UsageError("--frames and --test-frames must be at least 1")
+    r = build_shape_set(
+        args.out,
+        default_shapes(),
+        garment=args.garment,
+        frames=args.frames,
+        test_frames=args.test_frames,
+        workers=args.workers,
+        progress=not args.quiet,
+    )
+    print(
+        f"build-shapes: {args.out}: {r.shapes} shapes, {r.train_frames} training frames, "
+        f"{r.test_frames} test frames, {r.seconds:.1f} s"
+    )
+
+
 def _render(args: argparse.Namespace) -> None:
     from ngif_train.data.layout import SubjectDir, read_mesh
     from ngif_train.viz.render import render_views
@@ -143,6 +180,8 @@ def _main() -> None:
     elif args.command == "build":
         _synth(args)
         _prepare(args.out, 0, args.workers, args.quiet)
+    elif args.command == "build-shapes":
+        _build_shapes(args)
     elif args.command == "render":
         _render(args)
     elif args.command == "convert-clothseq":

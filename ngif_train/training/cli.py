@@ -1,4 +1,5 @@
-"""`ngif-train --data DIR --out RUN_DIR [--config FILE] [--ablation NAME] [--resume]`: train a Neural-GIF."""
+"""`ngif-train --data DIR [DIR ...] --out RUN_DIR [--config FILE] [--ablation NAME] [--resume]`: train a
+Neural-GIF on one subject, or a multi-shape one on several (subject directories or shape sets)."""
 
 import argparse
 import sys
@@ -7,6 +8,7 @@ from pathlib import Path
 import torch
 
 from ngif_train.cli_errors import run_cli
+from ngif_train.data.shape_set import training_dirs
 from ngif_train.training.ablations import ABLATIONS, ablation_config
 from ngif_train.training.config import RunConfig, load_config
 from ngif_train.training.trainer import open_run
@@ -14,7 +16,13 @@ from ngif_train.training.trainer import open_run
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ngif-train", description=__doc__)
-    parser.add_argument("--data", type=Path, help="subject directory with prepared samples (docs/data.md)")
+    parser.add_argument(
+        "--data",
+        type=Path,
+        nargs="+",
+        help="subject directory with prepared samples (docs/data.md); several, or a shape set "
+        "(`ngif-data build-shapes`), for a multi-shape model",
+    )
     parser.add_argument(
         "--out", type=Path, help="run directory: config.json, loss.csv/png, checkpoint.pt, model.pt"
     )
@@ -48,7 +56,7 @@ def _main(argv: list[str] | None) -> int:
         return 0
     if args.data is None or args.out is None:
         parser.error("--data and --out are required")
-    trainer = open_run(config, args.data, args.out, args.resume)
+    trainer = open_run(config, training_dirs(args.data), args.out, args.resume)
     model = trainer.run(progress=not args.no_progress)
     print(f"ngif-train: wrote {model} ({trainer.step} steps, {trainer.seconds / 60:.1f} min of training)")
     return 0
