@@ -12,7 +12,7 @@ from ngif_serve.engine.contract import INPUTS
 from ngif_serve.engine.integrity import ANGLE_TOLERANCE_DEG, SDF_TOLERANCE, angle_deg
 from ngif_train.body.skinning import blend_transforms
 from ngif_train.errors import NgifError
-from ngif_train.model.checkpoint import Checkpoint
+from ngif_train.model.checkpoint import Checkpoint, CheckpointInfo
 
 # Points whose blended transform Σ wᵢBᵢ is nearly singular (opposed rotations blended, as in extreme
 # poses far from the body) are compared only for finiteness: there un-posing amplifies float32
@@ -55,6 +55,16 @@ def parity_poses(seed: int = 0) -> dict[str, np.ndarray]:
     }
 
 
+def parity_betas(info: CheckpointInfo) -> list[tuple[str, np.ndarray]]:
+    """Labelled betas (10,) float32 the poses take in turn: the default ones; for a multi-shape model
+    also the low and the high corner of the trained range."""
+    out = [("", np.asarray(info.betas, dtype=np.float32))]
+    if info.multi_shape:
+        low, high = np.asarray(info.betas_range, dtype=np.float32).T
+        out += [(" (β low)", low), (" (β high)", high)]
+    return out
+
+
 def session(path: Path, threads: int = 2) -> ort.InferenceSession:
     """A CPU onnxruntime session on `path`."""
     options = ort.SessionOptions()
@@ -81,10 +91,12 @@ def check_parity(
     sess = session(path)
     outputs = [o.name for o in sess.get_outputs()]
     graph = ServingGraph(checkpoint.model.float().eval(), normals="normals" in outputs)
-    betas = np.asarray(checkpoint.info.betas, dtype=np.float32)
+    shapes = parity_betas(checkpoint.info)
     rng = np.random.default_rng(seed)
     max_sdf, max_angle, worst, worst_score, ill = 0.0, 0.0, "", -1.0, {}
-    for name, pose in parity_poses(seed).items():
+    for i, (pose_name, pose) in enumerate(parity_poses(seed).items()):
+        label, betas = shapes[i % len(shapes)]
+        name = pose_name + label
         pose32 = pose.astype(np.float32)
         transl = rng.normal(0, 0.5, 3).astype(np.float32)
         with torch.no_grad():
