@@ -135,7 +135,7 @@ def two_shapes(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
 
 
 def _multi_shape_config() -> RunConfig:
-    config = smoke_config(steps=(20, 300, 40, 10))
+    config = smoke_config(steps=(20, 600, 40, 10))  # 300 SDF steps left it at the margin
     stages = list(config.train.stages)
     stages[2] = replace(stages[2], train=(*stages[2].train, "shape_displacement"))
     tiny = NetConfig(width=32, depth=2, octaves=2)
@@ -174,10 +174,10 @@ def test_a_two_shape_model_separates_the_shapes(two_shapes: list[Path], trained:
         with torch.no_grad():
             sdf.append(ckpt.model.sdf(torch.as_tensor(points, dtype=torch.float32), *args).numpy())
     for i in range(2):
-        assert ((sdf[i] < 0) == (truth[i] < 0)).mean() > 0.8  # a tiny model: ≈ 1 cm median error
+        assert ((sdf[i] < 0) == (truth[i] < 0)).mean() > 0.85  # a tiny model (measured 0.90–0.92)
         own, other = sdf[i][only[i]], sdf[1 - i][only[i]]
-        assert (own < other).mean() > 0.85  # nearer the inside with the body's own β
-        assert ((own < 0) & (other > 0)).mean() > 0.45  # inside with its β, outside with the other's
+        assert (own < other).mean() > 0.9  # nearer the inside with the body's own β (0.97–1.0)
+        assert ((own < 0) & (other > 0)).mean() > 0.6  # inside with its β, outside with the other's (0.83–)
 
 
 @pytest.mark.slow
