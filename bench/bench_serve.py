@@ -4,8 +4,10 @@ Prints, in one run: a fixed GEMM yardstick (to compare machines); then per devic
 points/s by chunk size (``--chunk-points``), as served (chunks side by side) and as one
 multi-threaded call; p50/p95 latency of ``POST /animate`` at 128³ and 256³ (p50 also in
 yardsticks; goal at 256³: ≤ 1.0) with the per-stage breakdown from ``Server-Timing``; network
-queries against dense grids; throughput at client concurrency 1, 2, 4 (``--throughput-requests 0``:
-none); and last a table of the devices side by side.
+queries against dense grids; the normal stage's share of a request; throughput at client
+concurrency 1, 2, 4 (``--throughput-requests 0``: none); a table of the devices side by side; and
+last, per viewer preset at 256³, the SDF queries against the fewest that give the mesh (``--dense``:
+taken from the dense grid, whose mesh is compared face for face).
 
     python bench/bench_serve.py                      # the fake model (tests/serve/fake_model.py)
     python bench/bench_serve.py --fake-mlp-width 256 # fake with ≈1 MFLOP/point of MLP per branch
@@ -27,16 +29,21 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # viewer_presets
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "serve"))
 from fake_model import POSES, write_fake_model
 from serve_helpers import ServerProcess, animate
+from viewer_presets import viewer_presets
 from yardstick import Yardstick, measure_yardstick
 
 from ngif_serve.api.settings import Settings
 from ngif_serve.engine.backends import BACKENDS
+from ngif_serve.engine.extraction import crossed_corners, sample_sdf
 from ngif_serve.engine.graph_cut import prune_to_outputs
+from ngif_serve.engine.grid import plan_grid
+from ngif_serve.engine.meshing import extract_mesh
 from ngif_serve.engine.model_file import read_model
-from ngif_serve.engine.runtime import Body, GraphSession, ModelRuntime
+from ngif_serve.engine.runtime import Body, GraphSession, ModelRuntime, load_runtime
 
 STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
 RESOLUTIONS = (128, 256)
@@ -70,6 +77,8 @@ def latency(port: int, resolution: int, repeats: int, yardstick: Yardstick) -> f
         f"(p50 {yardstick.times(p50 / 1e3)})"
     )
     print("  stages (p50 ms): " + "  ".join(f"{s} {statistics.median(stages[s]):.1f}" for s in STAGES[:-1]))
+    share = [n / t for n, t in zip(stages["normals"], total, strict=True)]
+    print(f"  normal stage: p50 {100 * statistics.median(share):.1f} % of the request (goal ≤ 10 %)")
     cube = (resolution + 1) ** 3
     print(f"  by pose: p50 ms, queries (grid + normals), fewer than dense tight box / {resolution}³ cube")
     for name, (grid, normals, dense) in queries.items():
@@ -109,6 +118,42 @@ def network_rate(model_path: Path, threads: int, device: str, chunks: list[int])
             f"one call on {threads} threads {len(points) / serial:10,.0f}   ({serial / served:.2f}×)"
         )
     return rates
+
+
+def minimum_queries(model: Path, device: str, resolution: int, dense: bool) -> None:
+    """Per viewer preset: the served band's SDF queries against the fewest that give its mesh (the
+    distinct corners of the cells it crosses); ``dense``: that minimum from the dense grid, whose
+    mesh the band's must equal face for face."""
+    settings = Settings()
+    runtime = load_runtime(model, settings.threads, settings.chunk_points, backend=device)
+    source = "the dense grid" if dense else "the served field"
+    print(f"\n{resolution}³ queries against the minimum (goal ≤ 2×), the minimum from {source}:")
+    for name, pose in viewer_presets().items():
+        body = Body.of(pose.tolist(), [0.0] * 10, [0.0] * 3)
+        plan = plan_grid(runtime.joints(body), runtime.info.bounds_margin, resolution)
+
+        def sdf(points: np.ndarray, body: Body = body) -> np.ndarray:
+            return runtime.sdf(body, points, lambda: None)
+
+        field = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz)
+        minimum, note = crossed_corners(field.values), ""
+        if dense:
+            index = np.stack(np.meshgrid(*(np.arange(n) for n in plan.node_shape), indexing="ij"), -1)
+            values = sdf(plan.points(index.reshape(-1, 3))).reshape(plan.node_shape)
+            minimum = crossed_corners(values)
+            band, full = extract_mesh(plan, field.values, field.cell_mask), extract_mesh(plan, values, None)
+            same = np.array_equal(band.faces, full.faces) and np.allclose(
+                band.vertices, full.vertices, atol=1e-6
+            )
+            note = (
+                "   mesh = dense"
+                if same
+                else f"   mesh ≠ dense ({len(band.faces)} vs {len(full.faces)} faces)"
+            )
+        print(
+            f"    {name:8s} {field.queries:9,} queries  minimum {minimum:9,}  {field.queries / minimum:5.2f}×"
+            f"   per level {field.queries_per_level}{note}"
+        )
 
 
 def _timed(fn: Callable[[], object]) -> float:
@@ -191,6 +236,11 @@ def main() -> None:
     p.add_argument("--chunk-points", default=None, help="server --chunk-points (default: the server's)")
     p.add_argument("--fine-band-lipschitz", default=None, help="server --fine-band-lipschitz")
     p.add_argument("--devices", nargs="+", choices=BACKENDS, default=["cpu"], help="server --device, in turn")
+    p.add_argument(
+        "--dense",
+        action="store_true",
+        help="minimum from the dense grid, with the mesh compared (slow at 256³)",
+    )
     args = p.parse_args()
 
     yardstick = measure_yardstick()
@@ -216,6 +266,7 @@ def main() -> None:
         if args.fine_band_lipschitz:
             server_args += ["--fine-band-lipschitz", args.fine_band_lipschitz]
         runs = {device: run_device(device, model, server_args, args, yardstick) for device in args.devices}
+        minimum_queries(model, args.devices[0], 256, args.dense)
     summary(runs, yardstick)
 
 

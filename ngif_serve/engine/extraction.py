@@ -196,5 +196,26 @@ def sample_sdf(
     return SampledField(sampler.values, mask, sampler.queries_per_level)
 
 
+def _corner_view(nodes: np.ndarray, corner: np.ndarray) -> np.ndarray:
+    """Node-shaped ``nodes`` as one value per cell: each cell's ``corner`` (a row of CORNERS)."""
+    return nodes[tuple(slice(c, n - 1 + c) for c, n in zip(corner, nodes.shape, strict=True))]
+
+
+def crossed_corners(values: np.ndarray) -> int:
+    """How many distinct nodes of ``values`` (node-shaped, NaN where not evaluated) are corners of
+    a cell the zero level set crosses (corners of both signs, or a zero; cells with an unevaluated
+    corner do not count): the fewest SDF queries that give this mesh."""
+    views = [_corner_view(values, c) for c in CORNERS]
+    low, high = views[0].copy(), views[0].copy()
+    for view in views[1:]:
+        np.minimum(low, view, out=low)  # NaN wherever a corner is NaN
+        np.maximum(high, view, out=high)
+    crossed = (low <= 0) & (high >= 0)
+    nodes = np.zeros(values.shape, dtype=bool)
+    for corner in CORNERS:
+        _corner_view(nodes, corner)[crossed] = True
+    return int(nodes.sum())
+
+
 def _diag(plan: GridPlan, stride: int) -> float:
     return math.sqrt(3.0) * stride * plan.voxel

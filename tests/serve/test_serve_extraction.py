@@ -15,7 +15,7 @@ import trimesh
 from fake_model import POSES
 
 from ngif_serve.api.settings import Settings
-from ngif_serve.engine.extraction import sample_sdf
+from ngif_serve.engine.extraction import crossed_corners, sample_sdf
 from ngif_serve.engine.grid import GridPlan, plan_grid
 from ngif_serve.engine.meshing import EmptySurfaceError, Mesh, extract_mesh
 from ngif_serve.engine.model_file import read_model
@@ -68,6 +68,28 @@ def test_sparse_equals_dense(runtime: ModelRuntime, pose: str, resolution: int) 
     np.testing.assert_allclose(sparse.vertices, dense.vertices, atol=1e-6)
     assert components(sparse) == components(dense)
     assert trimesh.Trimesh(sparse.vertices, sparse.faces, process=False).is_watertight
+
+
+def test_crossed_corners_counts_each_corner_of_the_crossed_cells_once() -> None:
+    values = np.ones((4, 4, 4), np.float32)
+    values[1, 1, 1] = -1  # the 8 cells around it are crossed: their corners are the 3³ block
+    assert crossed_corners(values) == 27
+    values[0, 0, 0] = np.nan  # that cell has an unevaluated corner; (0,0,0) is no other cell's corner
+    assert crossed_corners(values) == 26
+
+
+def test_the_band_evaluates_the_dense_meshs_minimum_and_little_more(runtime: ModelRuntime) -> None:
+    """The served band evaluates every corner of every cell the dense mesh crosses (it gives the
+    same mesh), and its other queries (coarse levels, cells near the surface) add little more."""
+    body = Body.of(POSES["a_pose"], [0.0] * 10, [0.0] * 3)
+    plan = plan_for(runtime, body, 128)
+    sdf = field_fn(runtime, body)
+    index = np.stack(np.meshgrid(*(np.arange(n) for n in plan.node_shape), indexing="ij"), axis=-1)
+    minimum = crossed_corners(sdf(plan.points(index.reshape(-1, 3))).reshape(plan.node_shape))
+    settings = Settings()
+    field = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz)
+    assert crossed_corners(field.values) == minimum
+    assert minimum < field.queries < 3 * minimum
 
 
 def test_sign_change_rule_misses_thin_parts(runtime: ModelRuntime) -> None:
