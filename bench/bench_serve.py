@@ -2,12 +2,12 @@
 
 Prints, in one run: a fixed GEMM yardstick (to compare machines); then per device the SDF graph's
 points/s by chunk size (``--chunk-points``), as served (chunks side by side) and as one
-multi-threaded call; p50/p95 latency of ``POST /animate`` at 128³ and 256³ (p50 also in
-yardsticks; goal at 256³: ≤ 1.0) with the per-stage breakdown from ``Server-Timing``; network
-queries against dense grids; the normal stage's share of a request; throughput at client
-concurrency 1, 2, 4 (``--throughput-requests 0``: none); a table of the devices side by side; and
-last, per viewer preset at 256³, the SDF queries against the fewest that give the mesh (``--dense``:
-taken from the dense grid, whose mesh is compared face for face).
+multi-threaded call; p50/p95 latency of ``POST /animate`` at 128³ and 256³ over the viewer
+presets (p50 also in yardsticks; goal at 256³: ≤ 1.0) with the per-stage breakdown from
+``Server-Timing``; network queries against dense grids; the normal stage's share of a request;
+throughput at client concurrency 1, 2, 4 (``--throughput-requests 0``: none); a table of the
+devices side by side; and last, per viewer preset at 256³, the SDF queries against the fewest
+that give the mesh (``--dense``: taken from the dense grid, whose mesh is compared face for face).
 
     python bench/bench_serve.py                      # the fake model (tests/serve/fake_model.py)
     python bench/bench_serve.py --fake-mlp-width 256 # fake with ≈1 MFLOP/point of MLP per branch
@@ -45,6 +45,7 @@ from ngif_serve.engine.meshing import extract_mesh
 from ngif_serve.engine.model_file import read_model
 from ngif_serve.engine.runtime import Body, GraphSession, ModelRuntime, load_runtime
 
+PRESETS = {name: pose.tolist() for name, pose in viewer_presets().items()}  # the poses timed
 STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
 RESOLUTIONS = (128, 256)
 
@@ -55,13 +56,13 @@ def percentile(values: list[float], q: float) -> float:
 
 def latency(port: int, resolution: int, repeats: int, yardstick: Yardstick) -> float:
     """Print the latency figures at ``resolution``; return the p50 (s)."""
-    names = list(POSES)
+    names = list(PRESETS)
     stages: dict[str, list[float]] = {s: [] for s in STAGES}
     by_pose: dict[str, list[float]] = {name: [] for name in names}
     queries: dict[str, tuple[int, int, int]] = {}  # pose → grid, normals, dense tight box
     for i in range(repeats):
         name = names[i % len(names)]
-        reply = animate(port, POSES[name], resolution=resolution)
+        reply = animate(port, PRESETS[name], resolution=resolution)
         assert reply.status == 200, reply.body[:300]
         for stage, ms in re.findall(r"(\w+);dur=([\d.]+)", reply.headers["server-timing"]):
             stages[stage].append(float(ms))
@@ -70,7 +71,7 @@ def latency(port: int, resolution: int, repeats: int, yardstick: Yardstick) -> f
             int(reply.headers[f"x-ngif-queries-{kind}"]) for kind in ("grid", "normals", "dense")
         )
     total = stages["total"]
-    print(f"\n{resolution}³  ({repeats} requests, poses cycled)")
+    print(f"\n{resolution}³  ({repeats} requests, the viewer presets cycled)")
     p50 = percentile(total, 50)
     print(
         f"  latency  p50 {p50:8.1f} ms   p95 {percentile(total, 95):8.1f} ms   "
@@ -128,8 +129,8 @@ def minimum_queries(model: Path, device: str, resolution: int, dense: bool) -> N
     runtime = load_runtime(model, settings.threads, settings.chunk_points, backend=device)
     source = "the dense grid" if dense else "the served field"
     print(f"\n{resolution}³ queries against the minimum (goal ≤ 2×), the minimum from {source}:")
-    for name, pose in viewer_presets().items():
-        body = Body.of(pose.tolist(), [0.0] * 10, [0.0] * 3)
+    for name, pose in PRESETS.items():
+        body = Body.of(pose, [0.0] * 10, [0.0] * 3)
         plan = plan_grid(runtime.joints(body), runtime.info.bounds_margin, resolution)
 
         def sdf(points: np.ndarray, body: Body = body) -> np.ndarray:
@@ -228,7 +229,9 @@ def main() -> None:
     p.add_argument("--model", type=Path, help="ONNX model (default: build the fake model)")
     p.add_argument("--fake-mlp-width", type=int, default=0, help="fake model: MLP width per branch (0: none)")
     p.add_argument("--fake-mlp-layers", type=int, default=8, help="fake model: MLP layers per branch")
-    p.add_argument("--repeats", type=int, default=8, help="requests per resolution for p50/p95")
+    p.add_argument(
+        "--repeats", type=int, default=10, help="requests per resolution for p50/p95 (viewer presets cycled)"
+    )
     p.add_argument("--throughput-requests", type=int, default=8, help="requests per concurrency level")
     p.add_argument("--throughput-resolution", type=int, default=128)
     p.add_argument("--max-inflight", default="1", help="server --max-inflight")
