@@ -14,9 +14,9 @@ from functools import cache
 import numpy as np
 import pytest
 import trimesh
+from bundled import EXPORTS
 from viewer_presets import viewer_presets
 
-from ngif_serve.api.settings import default_model_path
 from ngif_serve.engine.model_file import read_model
 from ngif_serve.engine.pipeline import Meshing
 from ngif_serve.engine.runtime import Body, ModelRuntime
@@ -26,7 +26,7 @@ from ngif_train.evaluation.metrics import component_labels, evaluate_meshes
 from ngif_train.synth.scan import body_parts
 from ngif_train.synth.subject import scan_frame
 
-BUNDLED = {"dress": default_model_path(), "tight": default_model_path().with_name("tight.onnx")}
+BUNDLED = EXPORTS
 # (garment, preset) → why it is not yet whole (measured at 256³, docs/evaluation.md)
 NOT_YET = {
     ("dress", "Walk"): "the hem between the legs: ghost area 2 %",

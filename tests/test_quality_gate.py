@@ -11,9 +11,9 @@ import onnxruntime as ort
 import pytest
 import torch
 import trimesh
+from bundled import CHECKPOINTS, EXPORTS
 
 from ngif_export.metadata import file_sha256
-from ngif_serve.api.settings import default_model_path
 from ngif_serve.engine.contract import CHECKPOINT_KEY
 from ngif_serve.engine.integrity import SDF_TOLERANCE
 from ngif_serve.engine.model_file import read_model
@@ -27,11 +27,7 @@ from ngif_train.synth.motions import TEST_MOTIONS, motion_frames
 from ngif_train.synth.scan import body_parts
 from ngif_train.synth.subject import scan_frame
 
-REPO = Path(__file__).resolve().parents[1]
-BUNDLED = {  # garment → (checkpoint, its bundled export)
-    "dress": (REPO / "models" / "default" / "model.pt", default_model_path()),
-    "tight": (REPO / "models" / "tight" / "model.pt", default_model_path().with_name("tight.onnx")),
-}
+BUNDLED = {garment: (CHECKPOINTS[garment], EXPORTS[garment]) for garment in EXPORTS}  # garment → both
 
 
 def _held_out_points(betas: np.ndarray, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

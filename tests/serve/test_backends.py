@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 import pytest
+from bundled import EXPORTS
 from fake_model import POSES
 from serve_helpers import REPO
 from test_animate_cli import ngif_animate
 
-from ngif_serve.api.settings import default_model_path
 from ngif_serve.engine import backends, runtime
 from ngif_serve.engine.backends import CUDA, BackendError, Graph, open_graph, require
 from ngif_serve.engine.integrity import ANGLE_TOLERANCE_DEG, SDF_TOLERANCE, angle_deg
@@ -27,7 +27,7 @@ from ngif_serve.engine.pipeline import Meshing
 from ngif_serve.engine.runtime import Body, ModelRuntime, load_runtime
 from ngif_serve.engine.timing import Deadline, StageTimer
 
-BUNDLED = {"dress": default_model_path(), "tight": default_model_path().with_name("tight.onnx")}
+BUNDLED = EXPORTS
 VERTEX_TOLERANCE = 1e-4  # metres: marching cubes on fields within SDF_TOLERANCE of each other
 WALK = Body.of(POSES["walk"], [0.0] * 10, [0.0] * 3)
 no_cuda = pytest.mark.skipif(CUDA in ort.get_available_providers(), reason="onnxruntime-gpu is installed")
