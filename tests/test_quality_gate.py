@@ -4,7 +4,6 @@ as docs/evaluation.md says (within a stated margin). (That each meshes the viewe
 tests/test_bundled_models.py.)"""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import onnxruntime as ort
