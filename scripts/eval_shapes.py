@@ -4,8 +4,9 @@
 
 Runs ``ngif-eval`` (the served mesher, 256³) on the held-out motions of every ``test`` shape
 (inside the training range) and ``beyond`` shape (±3σ) of the set's ``shapes.json``, into
-OUT/NAME/ (a shape already scored there is kept), then prints the per-shape figures and a table per
-role: Point2Surface, IoU, F@1cm and ghost area (docs/metrics.md), and beyond ÷ inside.
+OUT/NAME/ (its log in OUT/NAME/ngif-eval.log; a shape already scored there is kept), then prints
+the per-shape figures and a table per role: Point2Surface, IoU, F@1cm and ghost area
+(docs/metrics.md), and beyond ÷ inside.
 """
 
 import argparse
@@ -31,7 +32,9 @@ def _score(data: Path, checkpoint: Path, out: Path, every: int) -> list[dict[str
     if not metrics.exists():
         command = [sys.executable, "-m", "ngif_train.evaluation.cli", "--data", str(data), "--out", str(out)]
         options = ["--model", f"shapes={checkpoint}", "--every", str(every), "--render", "1", "--no-progress"]
-        subprocess.run([*command, *options], check=True)
+        out.mkdir(parents=True, exist_ok=True)
+        with (out / "ngif-eval.log").open("w") as log:  # its own tables: OUT/NAME/results.md
+            subprocess.run([*command, *options], check=True, stdout=log)
     with metrics.open() as f:
         return [{k: float(row[k]) for k in COLUMNS} for row in csv.DictReader(f)]
 
