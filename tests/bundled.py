@@ -1,4 +1,5 @@
-"""The bundled models, by the garment their subject wears: checkpoint and bundled export."""
+"""The bundled models, by the garment their subject wears: checkpoint and bundled export (``none``:
+the multi-shape model, unclothed; its default body is its training shapes' mean)."""
 
 from pathlib import Path
 
@@ -8,5 +9,10 @@ REPO = Path(__file__).resolve().parents[1]
 CHECKPOINTS = {
     "dress": REPO / "models" / "default" / "model.pt",
     "tight": REPO / "models" / "tight" / "model.pt",
+    "none": REPO / "models" / "shapes" / "model.pt",
 }
-EXPORTS = {"dress": default_model_path(), "tight": default_model_path().with_name("tight.onnx")}
+EXPORTS = {
+    "dress": default_model_path(),
+    "tight": default_model_path().with_name("tight.onnx"),
+    "none": default_model_path().with_name("shapes.onnx"),
+}

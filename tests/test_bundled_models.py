@@ -34,6 +34,8 @@ NOT_YET = {
     ("dress", "Sit"): "the dress over the thighs: ghost area 6 %",
     ("tight", "Wave"): "specks around the raised hand: ghost area 2 %",
     ("tight", "Sit"): "small cavities at the hip crease: ghost area 3 %",
+    ("none", "Wave"): "specks around the raised hand: ghost area 5 %",
+    ("none", "Sit"): "specks at the hip crease: ghost area 3 %",
 }
 CASES = [
     pytest.param(g, p, marks=pytest.mark.xfail(strict=True, reason=NOT_YET[g, p]))

@@ -76,6 +76,9 @@ HELD_OUT = {
     ("tight", "test_walk", 0): (1.16, 0.976),
     ("tight", "test_arm_raise", 0): (2.45, 0.940),
     ("tight", "test_lunge", 0): (1.73, 0.964),
+    ("none", "test_walk", 0): (1.82, 0.967),  # the multi-shape model at its mean (training) shape
+    ("none", "test_arm_raise", 0): (2.66, 0.945),
+    ("none", "test_lunge", 0): (2.07, 0.954),
 }
 P2S_MARGIN = 1.25  # a retrained or re-exported model may be this much worse before the gate fails
 IOU_MARGIN = 0.015
