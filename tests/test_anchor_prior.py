@@ -103,3 +103,21 @@ def _pose_args(motion: str, frame: int, body):
         torch.zeros(1, 10),
         torch.tensor(trans[frame : frame + 1], dtype=torch.float32),
     )
+
+
+def test_the_kernel_is_the_uncapped_one_without_subnormal_shares(body, prior) -> None:
+    """Capping each distance at d_min + 80 h changes no share by more than float rounding, and every
+    share stays a normal float32 (onnxruntime computes exp many times slower into subnormals)."""
+    index = np.random.default_rng(1).choice(len(body.vertices), 2000, replace=False)
+    _, _, transforms, posed = _posed(body, index, "test_wave", 5)
+    points = torch.cat([posed + 0.01 * torch.randn_like(posed), posed + 0.3 * torch.randn_like(posed)], 1)
+    with torch.no_grad():
+        shares = prior.kernel(points, transforms)
+        root = transforms[:, None, 0, :3, 3]
+        a = prior.posed_anchors(transforms).double()
+        d = torch.cdist((points - root).double(), a)
+        width = prior.config.floor + prior.config.spread * d.min(-1, keepdim=True).values
+        exact = torch.softmax(-d / width, -1)
+    assert (shares - exact).abs().max() < 1e-6
+    assert shares.min() >= torch.finfo(torch.float32).tiny  # no subnormal (nor zero) share
+    assert (exact < torch.finfo(torch.float32).tiny).any()  # uncapped, many shares would be

@@ -27,6 +27,8 @@ from ngif_train.model.config import PriorConfig
 from ngif_train.model.features import DIST_EPS, squared_distances
 from ngif_train.model.shape_fit import fit_linear_in_betas
 
+_KERNEL_REACH = 80.0  # kernel widths: e^−80 ≈ 1.8e-35, a normal float32 (≥ 1.2e-38)
+
 
 def farthest_points(vertices: np.ndarray, count: int) -> np.ndarray:
     """Indices (count,) of vertices (V, 3) chosen by farthest-point sampling from vertex 0."""
@@ -84,17 +86,27 @@ class AnchorPrior(torch.nn.Module):
         posed = repose(anchors, self.anchor_weights.expand(batch, -1, -1), transforms)
         return posed - transforms[:, None, 0, :3, 3]
 
-    def forward(
+    def kernel(
         self, points: torch.Tensor, transforms: torch.Tensor, betas: torch.Tensor | None = None
     ) -> torch.Tensor:
-        """The prior's weights of posed points (B, N, 3) under transforms (B, 24, 4, 4) (and betas
-        (B, 10) for a multi-shape prior)."""
+        """Each anchor's share k_v(p) (B, N, V) of posed points (B, N, 3) under transforms
+        (B, 24, 4, 4) (and betas (B, 10) for a multi-shape prior)."""
         root = transforms[:, None, 0, :3, 3]  # about the root: small numbers whatever the translation
         a, p = self.posed_anchors(transforms, betas).double(), (points - root).double()
         # float64: in float32 the expansion cancels near an anchor (‖p‖² ≈ 1 m², d² ≈ 1e-4 m²) and
         # would move the sharp kernel's weights by up to 1e-3
         squared = squared_distances(p, a, DIST_EPS).to(points.dtype)
         d = torch.sqrt(squared.clamp_min(DIST_EPS))
-        width = self.config.floor + self.config.spread * d.min(-1, keepdim=True).values
-        # softmax(−(d − d_min)/h) = softmax(−d/h): the softmax removes its maximum itself
-        return torch.softmax(d * (-1.0 / width), -1) @ self.anchor_weights
+        nearest = d.min(-1, keepdim=True).values
+        width = self.config.floor + self.config.spread * nearest
+        # softmax(−(d − d_min)/h) = softmax(−d/h): the softmax removes its maximum itself. Anchors
+        # beyond d_min + 80 h weigh e^−80 at most: capped there, no exponential underflows into
+        # the subnormal floats, which onnxruntime's exp computes many times slower
+        far = torch.minimum(d, nearest + _KERNEL_REACH * width)
+        return torch.softmax(far * (-1.0 / width), -1)
+
+    def forward(
+        self, points: torch.Tensor, transforms: torch.Tensor, betas: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """The prior's weights (B, N, 24) of posed points (B, N, 3), as `kernel`."""
+        return self.kernel(points, transforms, betas) @ self.anchor_weights
