@@ -8,7 +8,6 @@ import numpy as np
 import onnx
 import pytest
 import torch
-from conftest import TINY_COUNTS
 from smoke_run import smoke_config
 
 from ngif_export.onnx_export import export_graph
@@ -16,7 +15,7 @@ from ngif_export.parity import check_parity, session
 from ngif_serve.engine.contract import BETAS_RANGE_KEY
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.data.layout import SubjectDir
-from ngif_train.data.prepare import prepare_subject
+from ngif_train.data.prepare import SampleCounts, prepare_subject
 from ngif_train.data.sdf import signed_distance
 from ngif_train.data.synthesize import synthesize_subject
 from ngif_train.model.anchor_prior import AnchorPrior
@@ -115,7 +114,7 @@ def test_a_one_shape_multi_shape_model_with_zero_beta_weights_is_the_single_shap
 
 
 @pytest.fixture(scope="module")
-def two_shapes(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+def two_shapes(tmp_path_factory: pytest.TempPathFactory, tiny_counts: SampleCounts) -> list[Path]:
     """Two prepared unclothed subjects, β1 = −2 and +2: one training and one held-out motion × 2 frames."""
     roots = []
     for b1 in (-2.0, 2.0):
@@ -129,7 +128,7 @@ def two_shapes(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
             workers=1,
             progress=False,
         )
-        prepare_subject(root, counts=TINY_COUNTS, workers=1, progress=False)
+        prepare_subject(root, counts=tiny_counts, workers=1, progress=False)
         roots.append(root)
     return roots
 
