@@ -139,8 +139,7 @@ def minimum_queries(model: Path, device: str, resolution: int, dense: bool) -> N
         field = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz)
         minimum, note = crossed_corners(field.values), ""
         if dense:
-            index = np.stack(np.meshgrid(*(np.arange(n) for n in plan.node_shape), indexing="ij"), -1)
-            values = sdf(plan.points(index.reshape(-1, 3))).reshape(plan.node_shape)
+            values = plan.dense(sdf)
             minimum = crossed_corners(values)
             band, full = extract_mesh(plan, field.values, field.cell_mask), extract_mesh(plan, values, None)
             same = np.array_equal(band.faces, full.faces) and np.allclose(

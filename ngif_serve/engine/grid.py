@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,11 @@ class GridPlan:
     def points(self, index: np.ndarray) -> np.ndarray:
         """World positions (float32 [M,3]) of integer node indices [M,3]."""
         return (self.origin + index * self.voxel).astype(np.float32)
+
+    def dense(self, sdf: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+        """``sdf`` (float32 [M,3] world points → [M]) at every node, node-shaped: the dense grid."""
+        index = np.stack(np.meshgrid(*(np.arange(n) for n in self.node_shape), indexing="ij"), axis=-1)
+        return sdf(self.points(index.reshape(-1, 3))).reshape(self.node_shape)
 
 
 def coarse_stride_for(resolution: int) -> int:

@@ -45,9 +45,8 @@ def mesh_vertex_normals(mesh: Mesh) -> np.ndarray:
     v = mesh.vertices.astype(np.float64)
     f = mesh.faces.astype(np.int64)
     cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    corner = f.reshape(
-        -1
-    )  # each face's normal goes to its 3 corners (bincount: many times np.add.at's speed)
+    # each face's normal goes to its 3 corners (bincount: many times np.add.at's speed)
+    corner = f.reshape(-1)
     return np.stack(
         [np.bincount(corner, np.repeat(cross[:, k], 3), minlength=len(v)) for k in range(3)], axis=1
     )

@@ -37,10 +37,7 @@ def plan_for(runtime: ModelRuntime, body: Body, resolution: int) -> GridPlan:
 
 
 def dense_mesh(plan: GridPlan, sdf) -> Mesh:
-    index = np.stack(np.meshgrid(*(np.arange(n) for n in plan.node_shape), indexing="ij"), axis=-1).reshape(
-        -1, 3
-    )
-    return extract_mesh(plan, sdf(plan.points(index)).reshape(plan.node_shape), None)
+    return extract_mesh(plan, plan.dense(sdf), None)
 
 
 def components(mesh: Mesh) -> int:
@@ -84,8 +81,7 @@ def test_the_band_evaluates_the_dense_meshs_minimum_and_little_more(runtime: Mod
     body = Body.of(POSES["a_pose"], [0.0] * 10, [0.0] * 3)
     plan = plan_for(runtime, body, 128)
     sdf = field_fn(runtime, body)
-    index = np.stack(np.meshgrid(*(np.arange(n) for n in plan.node_shape), indexing="ij"), axis=-1)
-    minimum = crossed_corners(sdf(plan.points(index.reshape(-1, 3))).reshape(plan.node_shape))
+    minimum = crossed_corners(plan.dense(sdf))
     settings = Settings()
     field = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz)
     assert crossed_corners(field.values) == minimum
