@@ -33,8 +33,10 @@ def _score(data: Path, checkpoint: Path, out: Path, every: int) -> list[dict[str
         command = [sys.executable, "-m", "ngif_train.evaluation.cli", "--data", str(data), "--out", str(out)]
         options = ["--model", f"shapes={checkpoint}", "--every", str(every), "--render", "1", "--no-progress"]
         out.mkdir(parents=True, exist_ok=True)
-        with (out / "ngif-eval.log").open("w") as log:  # its own tables: OUT/NAME/results.md
-            subprocess.run([*command, *options], check=True, stdout=log)
+        log = out / "ngif-eval.log"  # its own tables: OUT/NAME/results.md
+        with log.open("w") as f:
+            if subprocess.run([*command, *options], stdout=f).returncode:
+                sys.exit(f"eval_shapes: ngif-eval failed on {data} (its error above; output in {log})")
     with metrics.open() as f:
         return [{k: float(row[k]) for k in COLUMNS} for row in csv.DictReader(f)]
 

@@ -9,16 +9,16 @@ from functools import cache
 
 import numpy as np
 import pytest
+from bundled import EXPORTS
 from fake_model import POSES
 from serve_helpers import ServerProcess, animate
 
-from ngif_serve.api.settings import default_model_path
 from ngif_serve.engine.model_file import read_model
 from ngif_serve.engine.pipeline import Meshing
 from ngif_serve.engine.runtime import Body, ModelRuntime
 from ngif_serve.engine.timing import Deadline, StageTimer
 
-SHAPES = default_model_path().with_name("shapes.onnx")
+SHAPES = EXPORTS["none"]
 HEADER = "x-ngif-betas-outside-training"
 TRAINED = 2.0  # the training shapes reach ±2σ on β1…β3 (ngif_train.data.shape_set)
 
