@@ -86,8 +86,9 @@ def test_the_default_config_passes_and_each_check_rejects_one_change(name: str) 
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
-def test_default_sdf_path_is_under_half_a_mflop_and_matches_a_flop_counter() -> None:
-    config = ModelConfig()
+@pytest.mark.parametrize("gravity", [False, True])
+def test_default_sdf_path_is_under_half_a_mflop_and_matches_a_flop_counter(gravity: bool) -> None:
+    config = ModelConfig(gravity_input=gravity)  # the dress recipe adds gravity to the defaults
     flops = count_flops(config)
     assert flops.sdf_path <= 500_000  # the fidelity issue's budget
     model = NeuralGIF(config, load_mannequin().skeleton)

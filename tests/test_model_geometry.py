@@ -12,7 +12,7 @@ from ngif_train.body.skinning import blend_transforms
 from ngif_train.model.affine import inverse_3x3, unpose
 from ngif_train.model.config import ModelConfig, NetConfig
 from ngif_train.model.encoding import PositionalEncoding
-from ngif_train.model.features import joint_frames, root_frame, weighted_pose
+from ngif_train.model.features import joint_frames, root_down, root_frame, weighted_pose
 from ngif_train.model.neural_gif import NeuralGIF, safe_normalise
 
 
@@ -116,14 +116,15 @@ def test_normals_are_unit_and_rigid_motion_maps_them() -> None:
     assert torch.equal(safe_normalise(torch.zeros(2, 3)), torch.tensor([[0.0, 0.0, 1.0]] * 2))
 
 
-def test_global_rotation_and_translation_move_the_surface_rigidly() -> None:
-    """Root orientation is not a shape input: rotating the body rotates its SDF field exactly."""
+def _moved_sdf(config: ModelConfig, root: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The SDF of random points in a pose with a zero root, and of the same points carried rigidly
+    with the body when its root takes the axis-angle `root` (and a translation)."""
     torch.manual_seed(0)
-    model = NeuralGIF(ModelConfig(), load_mannequin().skeleton)
+    model = NeuralGIF(config, load_mannequin().skeleton)
     pose = _random_pose(1, 0.3, 4).float()[0]
     pose[:3] = 0
     turned = pose.clone()
-    turned[:3] = torch.tensor([0.0, 1.2, 0.0])
+    turned[:3] = root
     transl = torch.tensor([0.5, 0.0, 2.0])
     joints_a, tf_a = model.skeleton(pose[None], torch.zeros(1, 10), torch.zeros(1, 3))
     joints_b, tf_b = model.skeleton(turned[None], torch.zeros(1, 10), transl[None])
@@ -131,9 +132,36 @@ def test_global_rotation_and_translation_move_the_surface_rigidly() -> None:
     rel = tf_b[0, 0, :3, :3] @ tf_a[0, 0, :3, :3].T
     moved = (points - joints_a[0, 0]) @ rel.T + joints_b[0, 0]
     with torch.no_grad():
-        a = model.sdf(points, pose, torch.zeros(10), torch.zeros(3))
-        b = model.sdf(moved, turned, torch.zeros(10), transl)
+        upright = model.sdf(points, pose, torch.zeros(10), torch.zeros(3))
+        return upright, model.sdf(moved, turned, torch.zeros(10), transl)
+
+
+@pytest.mark.parametrize("gravity", [False, True])
+def test_global_rotation_and_translation_move_the_surface_rigidly(gravity: bool) -> None:
+    """Root orientation is not a shape input: turning the body about the vertical rotates its SDF
+    field exactly, with or without gravity as an input (a turn leaves gravity's direction alone)."""
+    a, b = _moved_sdf(ModelConfig(gravity_input=gravity), torch.tensor([0.0, 1.2, 0.0]))
     assert torch.allclose(a, b, atol=1e-4)
+
+
+def test_gravity_input_sees_a_tilted_root() -> None:
+    """With `gravity_input` a pelvis tilt changes the field beyond carrying it along (a garment may
+    hang plumb); without it the tilted body's field is the upright one, moved rigidly."""
+    tilt = torch.tensor([0.5, 0.0, 0.2])
+    a, b = _moved_sdf(ModelConfig(), tilt)
+    assert torch.allclose(a, b, atol=1e-4)
+    a, b = _moved_sdf(ModelConfig(gravity_input=True), tilt)
+    assert (a - b).abs().max() > 1e-3
+
+
+def test_root_down_is_gravity_in_the_root_frame() -> None:
+    """A body bowed 90° forward (root about +x) has gravity along its front, +z; upright, along −y."""
+    skeleton = Skeleton(load_mannequin().skeleton)
+    pose = torch.zeros(2, 72)
+    pose[1, 0] = math.pi / 2
+    _, transforms = skeleton(pose, torch.zeros(2, 10), torch.zeros(2, 3))
+    expected = torch.tensor([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0]])
+    assert torch.allclose(root_down(transforms), expected, atol=1e-6)
 
 
 def test_part_skinning_logit_depends_only_on_its_own_bone() -> None:

@@ -76,6 +76,10 @@ class ModelConfig:
     ignored without). betas_input: a multi-shape model (the paper's §3.4): β is an input of f_w,
     f_def, f_CSDF and f_norm, and the skinning prior's canonical geometry follows β (fitted
     linearly over the training bodies, `ngif_train.model.shape_fit`); off, one body shape.
+    gravity_input: the direction of gravity in the root joint's frame, R₀ᵀ(0, −1, 0), is an input
+    of f_def, f_CSDF and f_norm, so a garment that hangs plumb while the pelvis tilts can be
+    learned; it is unchanged by turns about the vertical, which still move the surface rigidly.
+    Off, the root orientation reaches no network (the paper's w∘θ).
     """
 
     skinning: NetConfig | None = field(default_factory=lambda: NetConfig(width=128, depth=4, octaves=4))
@@ -91,6 +95,7 @@ class ModelConfig:
     cycle_gate: float | None = None  # m: sdf ≥ (cycle distance − this) (needs the skinning prior)
     cycle_feature: bool = True  # the cycle distance is an input of f_CSDF and f_norm
     betas_input: bool = False  # multi-shape: β conditions every network and the prior
+    gravity_input: bool = False  # gravity in the root frame conditions f_def, f_CSDF and f_norm
     base_frequency: float = math.pi  # rad/m of the lowest octave
     leaky_slope: float = 0.1
 

@@ -86,3 +86,9 @@ def weighted_pose(weights: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
     # (B, 23, 69) block diagonal: row j holds θⱼ in columns 3j…3j+2, so the product is exact.
     blocks = torch.eye(joints, dtype=pose.dtype, device=pose.device)[None, :, :, None] * local[:, None]
     return weights[..., 1:] @ blocks.reshape(batch, joints, 3 * joints)
+
+
+def root_down(transforms: torch.Tensor) -> torch.Tensor:
+    """Gravity's direction (B, 3) in the frame of the posed root joint: R₀ᵀ(0, −1, 0) for the
+    root's world rotation R₀ (world y up). A turn about the vertical leaves it unchanged."""
+    return -transforms[:, 0, 1, :3]

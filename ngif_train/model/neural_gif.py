@@ -9,6 +9,8 @@
 
 A multi-shape model (`betas_input`) appends β to the conditioning of f_w, f_def, f_CSDF and f_norm,
 and its prior's anchors or capsules follow β (linear fits over the training bodies).
+With `gravity_input`, w'∘θ is followed by gravity's direction in the root frame, R₀ᵀ(0, −1, 0),
+wherever it conditions f_def, f_CSDF and f_norm: a dress hangs plumb when the pelvis tilts.
 Bᵢ include the translation, Jⱼ are the posed joints and J̄ⱼ the canonical (rest) joints of β;
 w_prior is the smooth body prior: the posed body's softly nearest anchor vertices (`anchor_prior`)
 or its parts' capsules (`skinning_prior`); without one, w = softmax(f_w(…)), the paper's. The
@@ -38,6 +40,7 @@ from ngif_train.model.features import (
     joint_distances,
     joint_frames,
     l1_normalised,
+    root_down,
     root_frame,
     weighted_pose,
 )
@@ -46,6 +49,7 @@ from ngif_train.model.part_skinning import PartSkinning
 from ngif_train.model.skinning_prior import SkinningPrior
 
 POSE_COND_DIM = 3 * (NUM_JOINTS - 1)  # w∘θ without the root
+GRAVITY_DIM = 3  # gravity's direction in the root frame (`gravity_input`)
 _NORMAL_EPS = 1e-12
 _GATE_FLOOR = 0.02  # m: the cycle distance's canonical weights need no sharp part boundaries (and a
 # sharp kernel would make the gate jump with float round-off where two parts tie)
@@ -80,7 +84,7 @@ class NeuralGIF(torch.nn.Module):
         self.config = config
         self.skeleton = Skeleton(skeleton)
         shape_dims = NUM_BETAS if config.betas_input else 0
-        cond = POSE_COND_DIM + NUM_JOINTS + shape_dims
+        cond = POSE_COND_DIM + GRAVITY_DIM * config.gravity_input + NUM_JOINTS + shape_dims
         prior = config.skinning_prior if config.skinning else None
         self.cycle_feature = config.cycle_feature and prior is not None
         sdf_cond = cond + int(self.cycle_feature)
@@ -217,6 +221,9 @@ class NeuralGIF(torch.nn.Module):
             weights, residual = self.skinning_weights(points, joints, transforms, betas)
         canonical, inv_rot = unpose(points, weights, transforms)
         pose_cond = weighted_pose(weights @ self.chain if self.config.pose_chain else weights, pose)
+        if self.config.gravity_input:
+            down = root_down(transforms)[:, None, :].expand(-1, points.shape[1], -1)
+            pose_cond = torch.cat([pose_cond, down], -1)
         origin = rest[:, None, 0]
         delta = None
         if displacement and (self.displacement is not None or self.shape_net is not None):
