@@ -70,9 +70,9 @@ def test_bundled_graph_is_the_checkpoints_export(garment: str) -> None:
 # (garment, held-out frame) → (P2S mm, IoU) of the bundled model, measured by the test below at
 # 256³ (the held-out figures of docs/evaluation.md use more samples: within a few %).
 HELD_OUT = {
-    ("dress", "test_walk", 0): (2.00, 0.965),
-    ("dress", "test_arm_raise", 0): (2.64, 0.949),
-    ("dress", "test_lunge", 0): (4.00, 0.931),
+    ("dress", "test_walk", 0): (1.50, 0.971),
+    ("dress", "test_arm_raise", 0): (2.33, 0.955),
+    ("dress", "test_lunge", 0): (3.73, 0.936),
     ("tight", "test_walk", 0): (1.16, 0.976),
     ("tight", "test_arm_raise", 0): (2.45, 0.940),
     ("tight", "test_lunge", 0): (1.73, 0.964),
