@@ -1,6 +1,7 @@
-"""Benchmark: build a subject, train the default model on it, time both, evaluate against the targets.
+"""Benchmark: build a subject, train a model on it, time both, evaluate against the targets.
 
-    python bench/bench_train.py --garment dress --data data/dress --out runs/bench [--eval-every 1]
+    python bench/bench_train.py --garment dress --data data/dress --out runs/bench \
+        --config models/default/train_config.json [--eval-every 1]
     python bench/bench_train.py --garment shapes --data data/shapes --out runs/bench_shapes \
         --config models/shapes/train_config.json --eval-every 4
 
