@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS
 from ngif_train.model.config import ModelConfig, NetConfig
 from ngif_train.model.mlp import mlp_flops
-from ngif_train.model.neural_gif import GRAVITY_DIM, POSE_COND_DIM
+from ngif_train.model.neural_gif import POSE_COND_DIM, conditioning_dim
 from ngif_train.model.part_skinning import part_skinning_flops
 
 _BLEND = 2 * NUM_JOINTS * 16  # Σ wᵢBᵢ over 4×4 transforms
@@ -74,7 +74,7 @@ def _has_prior(config: ModelConfig) -> bool:
 
 def count_flops(config: ModelConfig) -> FlopCount:
     """FLOPs per point of each network of `config` as a grid query runs it."""
-    cond = POSE_COND_DIM + GRAVITY_DIM * config.gravity_input + NUM_JOINTS + _shape_inputs(config)
+    cond = conditioning_dim(config)
     frames = config.skinning is not None and config.skinning_parts
     prior = _has_prior(config)
     sdf_cond = cond + int(prior and config.cycle_feature)

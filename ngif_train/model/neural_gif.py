@@ -57,6 +57,12 @@ _CYCLE_SCALE = 0.1  # m: the cycle distance as f_CSDF's input, c / this
 _PRIOR_EPS = 1e-3  # log(w_prior + ε): a joint the prior rules out can still be reached by the residual
 
 
+def conditioning_dim(config: ModelConfig) -> int:
+    """Width of f_def's conditioning, which f_CSDF and f_norm share before the cycle distance:
+    w'∘θ, gravity (`gravity_input`), the 24 joint distances and β (`betas_input`)."""
+    return POSE_COND_DIM + GRAVITY_DIM * config.gravity_input + NUM_JOINTS + NUM_BETAS * config.betas_input
+
+
 @dataclass
 class Query:
     """Everything one batched query computes (normals only when asked for)."""
@@ -84,7 +90,7 @@ class NeuralGIF(torch.nn.Module):
         self.config = config
         self.skeleton = Skeleton(skeleton)
         shape_dims = NUM_BETAS if config.betas_input else 0
-        cond = POSE_COND_DIM + GRAVITY_DIM * config.gravity_input + NUM_JOINTS + shape_dims
+        cond = conditioning_dim(config)
         prior = config.skinning_prior if config.skinning else None
         self.cycle_feature = config.cycle_feature and prior is not None
         sdf_cond = cond + int(self.cycle_feature)
