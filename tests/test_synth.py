@@ -7,6 +7,7 @@ import trimesh
 from viewer_presets import viewer_presets
 
 from ngif_train.body.mannequin import load_mannequin
+from ngif_train.body.smpl_tree import JOINT_NAMES
 from ngif_train.body.skinning import skin_points
 from ngif_train.synth.garment import DressStyle, dress_mesh
 from ngif_train.synth.joint_limits import JOINT_LIMITS
@@ -17,6 +18,7 @@ from ngif_train.synth.motions import (
     PRESET_NAMES,
     TEST_MOTIONS,
     TRAIN_MOTIONS,
+    TWIST_REACH,
     motion_frames,
     motion_poses,
     preset_pose,
@@ -64,6 +66,17 @@ def test_library_covers_the_families_and_holds_out_whole_sequences(body) -> None
         assert all(MOTIONS[m].params != spec.params for m in TRAIN_MOTIONS), f"{name} is a training sequence"
         gap = np.abs(motion_poses(name)[:, None] - train[None]).max(-1).min()
         assert gap > 1e-3, f"{name} repeats a training frame"
+
+
+def test_training_turns_every_limb_about_its_length() -> None:
+    """Upper arms, forearms, hands and thighs twist both ways in training (the families alone
+    never do, and an unseen twist broke the dress), and some held-out sequences twist too."""
+    train = np.concatenate([motion_poses(m) for m in TRAIN_MOTIONS]).reshape(-1, 24, 3)
+    for (joint, axis), reach in TWIST_REACH.items():
+        values = train[:, JOINT_NAMES.index(joint), axis]
+        assert values.min() < -reach / 2 and values.max() > reach / 2, (joint, axis)
+    twisted = [m for m in TEST_MOTIONS if MOTIONS[m].twists]
+    assert len(twisted) >= 3 and all(m not in TRAIN_MOTIONS for m in twisted)
 
 
 def test_viewer_presets_are_in_the_training_distribution() -> None:

@@ -15,7 +15,7 @@ Every viewer preset (T-pose, A-pose, Walk, Wave, Sit) is held, with a small sway
 """
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
@@ -377,9 +377,38 @@ for _a, _b in _TRAIN_COMBOS + _TEST_COMBOS:
 
 
 @dataclass(frozen=True)
+class Twist:
+    """A rotation about a limb's own length, which the families leave at 0: `offset +
+    amplitude·sin(φ + phase)` on component `axis` of `joint`'s axis-angle."""
+
+    joint: str
+    axis: int
+    offset: float
+    amplitude: float
+    phase: float
+
+
+# The limb twists a twisted sequence draws (joint, axis: the bone's direction in the T-pose) and
+# the largest |offset| and amplitude of each: upper arms and forearms about x, thighs about y,
+# hands about x and z (flexion); every sum stays within the joint limits.
+TWIST_REACH = {
+    ("left_shoulder", 0): 0.5,
+    ("right_shoulder", 0): 0.5,
+    ("left_elbow", 0): 0.15,
+    ("right_elbow", 0): 0.15,
+    ("left_wrist", 0): 0.3,
+    ("right_wrist", 0): 0.3,
+    ("left_wrist", 2): 0.3,
+    ("right_wrist", 2): 0.3,
+    ("left_hip", 1): 0.3,
+    ("right_hip", 1): 0.3,
+}
+
+
+@dataclass(frozen=True)
 class MotionSpec:
     """One sequence: a family with fixed parameters, sampled at `frames` phases over `cycles`
-    cycles from `phase`, the body turned by `yaw` about the vertical."""
+    cycles from `phase`, the body turned by `yaw` about the vertical, and limb `twists` added."""
 
     name: str
     family: str
@@ -388,6 +417,7 @@ class MotionSpec:
     cycles: float = 1.0
     phase: float = 0.0
     yaw: float = 0.0
+    twists: tuple[Twist, ...] = ()
 
 
 def _draw(family: Family, rng: np.random.Generator) -> Params:
@@ -412,6 +442,21 @@ def _drawn(
     )
 
 
+def _twisted(spec: MotionSpec, rng: np.random.Generator) -> MotionSpec:
+    """`spec` with every limb twist of TWIST_REACH drawn: offset and amplitude up to the reach each."""
+    twists = tuple(
+        Twist(
+            joint,
+            axis,
+            float(rng.uniform(-reach, reach)),
+            float(rng.uniform(0, reach)),
+            float(rng.uniform(0, 2 * np.pi)),
+        )
+        for (joint, axis), reach in TWIST_REACH.items()
+    )
+    return replace(spec, twists=twists)
+
+
 def _library() -> tuple[dict[str, MotionSpec], tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
     specs: list[MotionSpec] = []
     rng = np.random.default_rng(20261215)
@@ -433,6 +478,11 @@ def _library() -> tuple[dict[str, MotionSpec], tuple[str, ...], tuple[str, ...],
     for k, preset in enumerate(PRESET_NAMES):
         params = {"sway": 0.03 + 0.015 * k, "preset": float(k)}
         specs.append(MotionSpec(f"hold_{preset.lower()}", "hold", params, frames=12))
+    # Twisted sequences: one more draw of each family with the limbs turned about their length
+    # (upper arms, forearms, hands, thighs), as people hold them and the families above never do.
+    rng = np.random.default_rng(20261220)
+    for name in train_counts:
+        specs.append(_twisted(_drawn(f"{name}_twist_00", name, rng, 20, (1.0, 1.5, 2.0), 0.5), rng))
     train = tuple(s.name for s in specs)
     # Held-out sequences: new draws (amplitudes), speeds, phases, turns and pairings.
     rng = np.random.default_rng(777)
@@ -450,6 +500,9 @@ def _library() -> tuple[dict[str, MotionSpec], tuple[str, ...], tuple[str, ...],
     )
     for name in test_families + tuple(f"{a}+{b}" for a, b in _TEST_COMBOS):
         specs.append(_drawn(f"test_{name}", name, rng, 8, (0.75, 1.25), 0.8))
+    rng = np.random.default_rng(778)
+    for name in ("walk", "sit", "arm_raise", "squat+wave"):
+        specs.append(_twisted(_drawn(f"test_{name}_twist", name, rng, 8, (0.75, 1.25), 0.8), rng))
     test = tuple(s.name for s in specs if s.name not in train)
     # Out of distribution: the former library's run and kick, beyond every training range.
     run = {"hip": 0.6, "knee": 1.4, "swing": 0.6, "elbow": 1.4, "lean": 0.12, "arms": -1.25, "hop": 0.06}
@@ -480,6 +533,8 @@ def motion_poses(name: str, n_frames: int | None = None) -> np.ndarray:
     poses = np.zeros((len(phi), 24, 3))
     for joint, rotvec in FAMILIES[spec.family].rotations(phi, spec.params).items():
         poses[:, _J[joint]] += np.broadcast_to(rotvec, (len(phi), 3))
+    for t in spec.twists:
+        poses[:, _J[t.joint], t.axis] += t.offset + t.amplitude * np.sin(phi + t.phase)
     poses[:, 0, 1] += spec.yaw
     poses = np.clip(poses, JOINT_LIMITS[..., 0], JOINT_LIMITS[..., 1])
     return poses.reshape(len(phi), 72)
