@@ -15,10 +15,11 @@ case "$subject" in
   *) echo "train_bundled.sh: error: unknown model '$subject' (dress, tight or shapes)" >&2; exit 2 ;;
 esac
 bin=.venv/bin
+# (a rerun completes the data: the frames already there are kept, those of a grown library added)
 if [ "$subject" = shapes ]; then
-  [ -d data/shapes ] || "$bin/ngif-data" build-shapes --out data/shapes --garment none
+  "$bin/ngif-data" build-shapes --out data/shapes --garment none
 else
-  [ -d "data/$subject" ] || "$bin/ngif-data" build --out "data/$subject" --garment "$subject"
+  "$bin/ngif-data" build --out "data/$subject" --garment "$subject"
 fi
 config=()  # a model's train_config.json holds what it trains differently from the defaults
 [ -f "models/$name/train_config.json" ] && config=(--config "models/$name/train_config.json")

@@ -17,6 +17,7 @@ from ngif_train.data.convert import convert_clothseq
 from ngif_train.data.layout import SubjectDir
 from ngif_train.data.prepare import prepare_subject
 from ngif_train.data.samples import FrameSamples
+from ngif_train.data.synthesize import synthesize_subject
 from ngif_train.data.sdf import winding_number
 from ngif_train.errors import DataError
 
@@ -195,6 +196,19 @@ def test_poses_file_gives_ground_truth_scans(tmp_path: Path) -> None:
 def test_synth_refuses_to_mix_subjects(tiny_subject: Path) -> None:
     r = _cli("synth", "--out", str(tiny_subject), "--motions", "squat_00", "--frames", "2", "--quiet")
     assert r.returncode == 2 and "different subject" in r.stderr
+
+
+def test_synth_adds_the_frames_of_a_grown_library_and_keeps_the_rest(tmp_path: Path) -> None:
+    root = tmp_path / "grown"
+    synthesize_subject(root, motions=("walk_00",), frames_per_motion=2, workers=1, progress=False)
+    subject = SubjectDir(root)
+    kept = subject.scan_path("walk_00_001").stat().st_mtime_ns
+    report = synthesize_subject(
+        root, motions=("walk_00", "walk_twist_00"), frames_per_motion=2, workers=1, progress=False
+    )
+    assert report.written == 2 and subject.scan_path("walk_00_001").stat().st_mtime_ns == kept
+    assert subject.read_split().train == ("walk_00", "walk_twist_00")
+    assert len(subject.frames()) == 4 and subject.read_scan("walk_twist_00_001").is_watertight
 
 
 def _clothseq_example(tmp_path: Path, n: int = 4) -> Path:

@@ -88,16 +88,19 @@ def _synth_one(frame_id: str) -> str:
 
 
 def _check_same_subject(subject: SubjectDir, params: SubjectParams, garment: str, seed: int) -> None:
-    """Refuse to mix two subjects in one directory (a rerun may only complete the same one)."""
+    """Refuse to mix two subjects in one directory: a rerun may only complete the same one, or add
+    frames to it (every frame already there kept, with the same pose: a grown motion library)."""
     if not subject.params_path.is_file():
         return
     old = subject.read_params()
     meta = subject.read_meta() if subject.meta_path.is_file() else {}
+    new = {frame: i for i, frame in enumerate(params.frame_ids)}
+    kept = [new.get(frame, -1) for frame in old.frame_ids]
     same = (
-        old.frame_ids == params.frame_ids
-        and np.allclose(old.poses, params.poses)
-        and np.allclose(old.trans, params.trans)
-        and np.allclose(old.betas, params.betas)
+        min(kept, default=0) >= 0
+        and np.allclose(old.poses, params.poses[kept])
+        and np.allclose(old.trans, params.trans[kept])
+        and np.allclose(old.betas, params.betas[kept])
         and meta.get("garment", garment) == garment
         and meta.get("seed", seed) == seed
     )
