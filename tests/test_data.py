@@ -17,8 +17,8 @@ from ngif_train.data.convert import convert_clothseq
 from ngif_train.data.layout import SubjectDir
 from ngif_train.data.prepare import prepare_subject
 from ngif_train.data.samples import FrameSamples
-from ngif_train.data.synthesize import synthesize_subject
 from ngif_train.data.sdf import winding_number
+from ngif_train.data.synthesize import synthesize_subject
 from ngif_train.errors import DataError
 
 

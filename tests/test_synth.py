@@ -7,8 +7,8 @@ import trimesh
 from viewer_presets import viewer_presets
 
 from ngif_train.body.mannequin import load_mannequin
-from ngif_train.body.smpl_tree import JOINT_NAMES
 from ngif_train.body.skinning import skin_points
+from ngif_train.body.smpl_tree import JOINT_NAMES
 from ngif_train.synth.garment import DressStyle, dress_mesh
 from ngif_train.synth.joint_limits import JOINT_LIMITS
 from ngif_train.synth.motions import (
