@@ -67,21 +67,26 @@ def test_bundled_graph_is_the_checkpoints_export(garment: str) -> None:
     assert error <= SDF_TOLERANCE, f"{garment}: max |Δsdf| {error:.2e} m over {len(points)} points"
 
 
-# (garment, held-out frame) → (P2S mm, IoU) of the bundled model, measured by the test below at
-# 256³ (the held-out figures of docs/evaluation.md use more samples: within a few %).
+# (garment, held-out frame) → (P2S mm, IoU, ghost area %) of the bundled model, measured by the
+# test below at 256³ (the held-out figures of docs/evaluation.md use more samples: within a few %).
+# test_walk_twist_004 turns the limbs about their length (docs/data.md); its hand grows the fan of
+# debris docs/evaluation.md shows, which the ghost area records.
 HELD_OUT = {
-    ("dress", "test_walk", 0): (1.50, 0.971),
-    ("dress", "test_arm_raise", 0): (2.33, 0.955),
-    ("dress", "test_lunge", 0): (3.73, 0.936),
-    ("tight", "test_walk", 0): (1.16, 0.976),
-    ("tight", "test_arm_raise", 0): (2.45, 0.940),
-    ("tight", "test_lunge", 0): (1.73, 0.964),
-    ("none", "test_walk", 0): (1.82, 0.967),  # the multi-shape model at its mean (training) shape
-    ("none", "test_arm_raise", 0): (2.66, 0.945),
-    ("none", "test_lunge", 0): (2.07, 0.954),
+    ("dress", "test_walk", 0): (1.45, 0.972, 0.54),
+    ("dress", "test_arm_raise", 0): (2.31, 0.957, 0.36),
+    ("dress", "test_lunge", 0): (3.52, 0.938, 1.86),
+    ("dress", "test_walk_twist", 4): (2.54, 0.936, 8.70),
+    ("tight", "test_walk", 0): (1.17, 0.976, 0.68),
+    ("tight", "test_arm_raise", 0): (2.46, 0.940, 1.01),
+    ("tight", "test_lunge", 0): (1.75, 0.964, 0.80),
+    ("tight", "test_walk_twist", 4): (2.09, 0.952, 1.76),
+    ("none", "test_walk", 0): (1.82, 0.967, 0.39),  # the multi-shape model at its mean (training) shape
+    ("none", "test_arm_raise", 0): (2.71, 0.945, 0.27),
+    ("none", "test_lunge", 0): (2.06, 0.954, 0.45),
 }
 P2S_MARGIN = 1.25  # a retrained or re-exported model may be this much worse before the gate fails
 IOU_MARGIN = 0.015
+GHOST_MARGIN = 0.5  # percentage points
 
 
 @pytest.mark.slow
@@ -98,7 +103,11 @@ def test_bundled_model_holds_its_held_out_figures(garment: str, motion: str, fra
     metrics = evaluate_meshes(
         trimesh.Trimesh(mesh.vertices, mesh.faces, process=False), truth, n_surface=50_000, n_volume=100_000
     )
-    p2s, iou = HELD_OUT[garment, motion, frame]
-    print(f"{garment} {motion}_{frame:03d}: P2S {metrics.p2s_mm:.2f} mm, IoU {metrics.iou:.3f}")
+    p2s, iou, ghost = HELD_OUT[garment, motion, frame]
+    print(
+        f"{garment} {motion}_{frame:03d}: P2S {metrics.p2s_mm:.2f} mm, IoU {metrics.iou:.3f}, "
+        f"ghost {metrics.ghost_pct:.2f} %"
+    )
     assert metrics.p2s_mm <= P2S_MARGIN * p2s, f"P2S {metrics.p2s_mm:.2f} mm, recorded {p2s}"
     assert metrics.iou >= iou - IOU_MARGIN, f"IoU {metrics.iou:.3f}, recorded {iou}"
+    assert metrics.ghost_pct <= ghost + GHOST_MARGIN, f"ghost {metrics.ghost_pct:.2f} %, recorded {ghost}"
