@@ -63,6 +63,7 @@ def test_manifest_round_trip_and_the_training_directories(tmp_path: Path) -> Non
     shapes = default_shapes()
     write_manifest(tmp_path, shapes, "none")
     assert read_manifest(tmp_path) == shapes
+    assert "-0.0" not in (tmp_path / MANIFEST).read_text()
     train = [tmp_path / s.name for s in shapes if s.role == "train"]
     subject = tmp_path / "elsewhere"
     assert training_dirs([tmp_path]) == tuple(train)

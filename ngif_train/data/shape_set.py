@@ -61,7 +61,8 @@ def default_shapes() -> tuple[Shape, ...]:
     out = []
     for role, rows in _PLAN.items():
         for row in rows:
-            betas = tuple(float(b) for b in row) + (0.0,) * (NUM_BETAS - 3)
+            # + 0.0 turns the plan's −0.0 (−1 · 2 · False) into 0.0 for the manifest
+            betas = tuple(float(b) + 0.0 for b in row) + (0.0,) * (NUM_BETAS - 3)
             out.append(Shape(shape_name(betas), role, betas))
     return tuple(out)
 
