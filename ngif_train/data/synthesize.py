@@ -97,7 +97,7 @@ def _check_same_subject(subject: SubjectDir, params: SubjectParams, garment: str
     new = {frame: i for i, frame in enumerate(params.frame_ids)}
     kept = [new.get(frame, -1) for frame in old.frame_ids]
     same = (
-        min(kept, default=0) >= 0
+        -1 not in kept
         and np.allclose(old.poses, params.poses[kept])
         and np.allclose(old.trans, params.trans[kept])
         and np.allclose(old.betas, params.betas[kept])

@@ -6,9 +6,11 @@ rotations; a *sequence* is one family with fixed parameters, a phase offset, a n
 on the floor (the lowest foot joint keeps its rest height, plus a hop where the motion has one).
 
 Three disjoint sets of sequences (docs/data.md):
-- TRAIN_MOTIONS: many sequences per family, parameters drawn from the family's ranges;
+- TRAIN_MOTIONS: many sequences per family, parameters drawn from the family's ranges, and one
+  twisted draw per family (its limbs also turned about their length: `Twist`, TWIST_REACH);
 - TEST_MOTIONS: sequences of the same families with new amplitudes, speeds, phases, turns and
-  family combinations, never trained on (the paper's protocol: unseen sequences);
+  family combinations, four of them twisted, never trained on (the paper's protocol: unseen
+  sequences);
 - OOD_MOTIONS: `run` and `kick`, whose amplitudes lie beyond every training range
   (out-of-distribution, reported apart, never trained on).
 Every viewer preset (T-pose, A-pose, Walk, Wave, Sit) is held, with a small sway, in TRAIN_MOTIONS.
