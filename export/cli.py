@@ -45,7 +45,7 @@ def _parser() -> argparse.ArgumentParser:
 def _main() -> None:
     args = _parser().parse_args()
     from ngif_export.onnx_export import export_graph
-    from ngif_export.parity import check_parity
+    from ngif_export.parity import NORMAL_BAND, check_parity
     from ngif_train.model.checkpoint import load_checkpoint
 
     if args.out.suffix != ".onnx":
@@ -69,6 +69,7 @@ def _main() -> None:
     print(
         f"  parity vs torch on {parity.poses} poses × {parity.points_per_pose} points: "
         f"max |Δsdf| {parity.max_sdf_error:.2e} m, max normal angle {angle} "
+        f"(over the {parity.normals_compared} points within {NORMAL_BAND * 100:.0f} cm of the surface) "
         f"({np.mean(list(parity.ill_conditioned.values())):.1%} ill-conditioned points: finiteness only)"
     )
     if args.triton:

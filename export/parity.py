@@ -22,6 +22,11 @@ MIN_ABS_DET = 0.05
 # inverse, with no network to smooth it: float32 error there is |δp̄| ≈ ε/|det| directly, so such
 # points are compared only where the blend is ten times better conditioned.
 MIN_ABS_DET_GATED = 0.5
+# Normals are served at mesh vertices only, where the SDF is within a fraction of a grid cell of
+# zero (a cell of the coarsest served grid, 32³ over a 1.6 m box, is 5 cm): they are compared there.
+# Farther out, in the random extreme pose, a blend at |det| 0.075 has turned one normal 0.17° in
+# float32 round-off alone; such points are checked for finite unit normals, as every point is.
+NORMAL_BAND = 0.05  # metres
 
 
 class ParityError(NgifError, ValueError):
@@ -35,7 +40,8 @@ class ParityReport:
     poses: int
     points_per_pose: int
     max_sdf_error: float
-    max_normal_angle_deg: float | None  # None for an SDF-only graph
+    max_normal_angle_deg: float | None  # None for an SDF-only graph; over points within NORMAL_BAND
+    normals_compared: int  # points within NORMAL_BAND of the surface, over all poses
     worst_pose: str
     ill_conditioned: dict[str, float]  # per pose: share of points with |det Σ wᵢBᵢ| < MIN_ABS_DET
 
@@ -93,7 +99,7 @@ def check_parity(
     graph = ServingGraph(checkpoint.model.float().eval(), normals="normals" in outputs)
     shapes = parity_betas(checkpoint.info)
     rng = np.random.default_rng(seed)
-    max_sdf, max_angle, worst, worst_score, ill = 0.0, 0.0, "", -1.0, {}
+    max_sdf, max_angle, worst, worst_score, ill, compared = 0.0, 0.0, "", -1.0, {}, 0
     for i, (pose_name, pose) in enumerate(parity_poses(seed).items()):
         label, betas = shapes[i % len(shapes)]
         name = pose_name + label
@@ -113,14 +119,17 @@ def check_parity(
             good, ill_conditioned = _comparable(graph, feeds)
         ill[name] = float(ill_conditioned.mean())
         sdf_err = float(np.abs(got["sdf"] - ref["sdf"])[good].max(initial=0.0))
+        served = good & (np.abs(ref["sdf"]) < NORMAL_BAND)
+        compared += int(served.sum())
         angle = (
-            float(angle_deg(got["normals"], ref["normals"])[good].max(initial=0.0))
+            float(angle_deg(got["normals"], ref["normals"])[served].max(initial=0.0))
             if "normals" in got
             else 0.0
         )
         finite = all(np.isfinite(v).all() for v in got.values())
-        if not (finite and np.abs(got["joints"] - ref["joints"]).max() <= 1e-4):
-            raise ParityError(f"{path}: pose {name!r}: non-finite outputs or joints disagree")
+        unit = "normals" not in got or np.allclose(np.linalg.norm(got["normals"], axis=-1), 1.0, atol=1e-4)
+        if not (finite and unit and np.abs(got["joints"] - ref["joints"]).max() <= 1e-4):
+            raise ParityError(f"{path}: pose {name!r}: non-finite outputs, non-unit normals or wrong joints")
         max_sdf, max_angle = max(max_sdf, sdf_err), max(max_angle, angle)
         score = sdf_err / SDF_TOLERANCE + angle / ANGLE_TOLERANCE_DEG
         if score > worst_score:
@@ -130,6 +139,7 @@ def check_parity(
         points_per_pose=points_per_pose,
         max_sdf_error=max_sdf,
         max_normal_angle_deg=max_angle if "normals" in outputs else None,
+        normals_compared=compared if "normals" in outputs else 0,
         worst_pose=worst,
         ill_conditioned=ill,
     )

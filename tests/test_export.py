@@ -76,6 +76,7 @@ def test_parity_with_torch_on_many_points_and_poses(exported, trained: Path) -> 
     report = check_parity(exported[0], load_checkpoint(trained), points_per_pose=10_000, seed=1)
     assert report.points_per_pose >= 10_000
     assert sum(share < 0.1 for share in report.ill_conditioned.values()) >= 5  # ≥ 5 poses compared in full
+    assert report.normals_compared >= 3000  # the normals of ≥ 5 % of the points, those near the surface
 
 
 def test_parity_check_catches_a_graph_that_disagrees(exported, trained: Path) -> None:
@@ -84,6 +85,15 @@ def test_parity_check_catches_a_graph_that_disagrees(exported, trained: Path) ->
     with torch.no_grad():
         checkpoint.model.sdf_net.mlp.out.bias += 1e-3
     with pytest.raises(ParityError, match="graph disagrees with the torch model"):
+        check_parity(exported[0], checkpoint, points_per_pose=1000)
+
+
+def test_parity_check_catches_normals_that_disagree_near_the_surface(exported, trained: Path) -> None:
+    """A torch model whose canonical normals are tilted (about 3° before mapping) fails the check."""
+    checkpoint = load_checkpoint(trained)
+    with torch.no_grad():
+        checkpoint.model.normal_net.mlp.out.bias += torch.tensor([0.05, 0.0, 0.0])
+    with pytest.raises(ParityError, match="max normal angle"):
         check_parity(exported[0], checkpoint, points_per_pose=1000)
 
 
