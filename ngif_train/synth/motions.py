@@ -6,8 +6,9 @@ rotations; a *sequence* is one family with fixed parameters, a phase offset, a n
 on the floor (the lowest foot joint keeps its rest height, plus a hop where the motion has one).
 
 Three disjoint sets of sequences (docs/data.md):
-- TRAIN_MOTIONS: many sequences per family, parameters drawn from the family's ranges, and one
-  twisted draw per family (its limbs also turned about their length: `Twist`, TWIST_REACH);
+- TRAIN_MOTIONS: many sequences per family, parameters drawn from the family's ranges, and
+  TWISTED_DRAWS twisted draws per family (their limbs also turned about their length: `Twist`,
+  TWIST_REACH);
 - TEST_MOTIONS: sequences of the same families with new amplitudes, speeds, phases, turns and
   family combinations, four of them twisted, never trained on (the paper's protocol: unseen
   sequences);
@@ -405,6 +406,7 @@ TWIST_REACH = {
     ("left_hip", 1): 0.3,
     ("right_hip", 1): 0.3,
 }
+TWISTED_DRAWS = 3  # twisted training sequences per family
 
 
 @dataclass(frozen=True)
@@ -480,11 +482,12 @@ def _library() -> tuple[dict[str, MotionSpec], tuple[str, ...], tuple[str, ...],
     for k, preset in enumerate(PRESET_NAMES):
         params = {"sway": 0.03 + 0.015 * k, "preset": float(k)}
         specs.append(MotionSpec(f"hold_{preset.lower()}", "hold", params, frames=12))
-    # Twisted sequences: one more draw of each family with the limbs turned about their length
+    # Twisted sequences: three more draws of each family with the limbs turned about their length
     # (upper arms, forearms, hands, thighs), as people hold them and the families above never do.
     rng = np.random.default_rng(20261220)
-    for name in train_counts:
-        specs.append(_twisted(_drawn(f"{name}_twist_00", name, rng, 20, (1.0, 1.5, 2.0), 0.5), rng))
+    for k in range(TWISTED_DRAWS):  # draw k of every family before draw k + 1: the library only grows
+        for name in train_counts:
+            specs.append(_twisted(_drawn(f"{name}_twist_{k:02d}", name, rng, 20, (1.0, 1.5, 2.0), 0.5), rng))
     train = tuple(s.name for s in specs)
     # Held-out sequences: new draws (amplitudes), speeds, phases, turns and pairings.
     rng = np.random.default_rng(777)
