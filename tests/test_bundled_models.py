@@ -30,7 +30,7 @@ BUNDLED = EXPORTS
 # (garment, preset) → why it is not yet whole (measured at 256³, docs/evaluation.md)
 NOT_YET = {
     ("dress", "Wave"): "lumps and specks around the raised hand: ghost area 5 %",
-    ("dress", "Sit"): "the hem below the knees frayed into specks: ghost area 6 %",
+    ("dress", "Sit"): "the hem below the knees frayed into specks: ghost area 7 %",
     ("tight", "Wave"): "specks around the raised hand: ghost area 2 %",
     ("tight", "Sit"): "small cavities at the hip crease: ghost area 3 %",
     ("none", "Wave"): "specks around the raised hand: ghost area 5 %",

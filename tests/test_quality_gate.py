@@ -69,13 +69,14 @@ def test_bundled_graph_is_the_checkpoints_export(garment: str) -> None:
 
 # (garment, held-out frame) → (P2S mm, IoU, ghost area %) of the bundled model, measured by the
 # test below at 256³ (the held-out figures of docs/evaluation.md use more samples: within a few %).
-# test_walk_twist_004 turns the limbs about their length (docs/data.md); its hand grows the fan of
-# debris docs/evaluation.md shows, which the ghost area records.
+# test_walk_twist_004 turns the limbs about their length (docs/data.md); the dress model trained on
+# one twisted draw per family grew a fan of debris beside its hand there (ghost 8.7 %), the bundled
+# one (three draws) does not (docs/evaluation.md).
 HELD_OUT = {
-    ("dress", "test_walk", 0): (1.45, 0.972, 0.54),
-    ("dress", "test_arm_raise", 0): (2.31, 0.957, 0.36),
-    ("dress", "test_lunge", 0): (3.52, 0.938, 1.86),
-    ("dress", "test_walk_twist", 4): (2.54, 0.936, 8.70),
+    ("dress", "test_walk", 0): (1.51, 0.973, 0.59),
+    ("dress", "test_arm_raise", 0): (2.44, 0.957, 0.29),
+    ("dress", "test_lunge", 0): (3.64, 0.937, 2.24),
+    ("dress", "test_walk_twist", 4): (2.43, 0.957, 1.47),
     ("tight", "test_walk", 0): (1.17, 0.976, 0.68),
     ("tight", "test_arm_raise", 0): (2.46, 0.940, 1.01),
     ("tight", "test_lunge", 0): (1.75, 0.964, 0.80),
