@@ -1,5 +1,6 @@
 """Backends (``--device``): OpenVINO gives the bundled graphs' SDF and normals within the export parity
-bounds of onnxruntime's and the same mesh; a backend whose outputs stray past those bounds at the
+bounds of onnxruntime's and the same surface (vertex for vertex, except where a grid corner within
+their difference of zero takes the other sign); a backend whose outputs stray past those bounds at the
 reference inputs is refused at load; one that cannot run here (CUDA without onnxruntime-gpu, an
 extra not installed) is one line, and the CLIs exit 2."""
 
@@ -14,8 +15,10 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 import pytest
+import trimesh
 from bundled import EXPORTS
 from fake_model import POSES
+from scipy.spatial import cKDTree
 from serve_helpers import REPO
 from test_animate_cli import ngif_animate
 
@@ -29,6 +32,8 @@ from ngif_serve.engine.timing import Deadline, StageTimer
 
 BUNDLED = EXPORTS
 VERTEX_TOLERANCE = 1e-4  # metres: marching cubes on fields within SDF_TOLERANCE of each other
+RETRIANGULATED = 1e-3  # share of the vertices that a sign flip at a near-zero corner may move
+OFF_SURFACE = 1e-3  # metres: how far such a vertex may lie from the other mesh (a cell is ~15 mm)
 WALK = Body.of(POSES["walk"], [0.0] * 10, [0.0] * 3)
 no_cuda = pytest.mark.skipif(CUDA in ort.get_available_providers(), reason="onnxruntime-gpu is installed")
 
@@ -65,9 +70,19 @@ def test_openvino_meshes_the_same_surface(garment: str) -> None:
         for b in ("cpu", "openvino")
     ]
     (cpu, cpu_normals), (ov, ov_normals) = ((s.mesh, s.normals) for s in meshes)
-    np.testing.assert_array_equal(ov.faces, cpu.faces)
-    assert np.abs(ov.vertices - cpu.vertices).max() <= VERTEX_TOLERANCE
-    assert angle_deg(ov_normals, cpu_normals).max() <= ANGLE_TOLERANCE_DEG
+    distance, nearest = cKDTree(cpu.vertices).query(ov.vertices)
+    matched = distance <= VERTEX_TOLERANCE
+    assert angle_deg(ov_normals[matched], cpu_normals[nearest[matched]]).max() <= ANGLE_TOLERANCE_DEG
+    # A grid corner whose SDF lies within the backends' difference of zero may take the other sign,
+    # which re-triangulates the cells around it: so few vertices, all on the other mesh's surface.
+    for a, b in ((ov, cpu), (cpu, ov)):
+        moved = a.vertices[cKDTree(b.vertices).query(a.vertices)[0] > VERTEX_TOLERANCE]
+        assert len(moved) <= RETRIANGULATED * len(a.vertices), (
+            f"{len(moved)} of {len(a.vertices)} vertices moved"
+        )
+        if len(moved):
+            off = trimesh.Trimesh(b.vertices, b.faces, process=False).nearest.on_surface(moved)[1]
+            assert off.max() <= OFF_SURFACE, f"a vertex {off.max() * 1000:.2f} mm off the other mesh"
 
 
 def _skewed(sdf_offset: float, turn_deg: float):
