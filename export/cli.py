@@ -69,8 +69,8 @@ def _main() -> None:
     print(
         f"  parity vs torch on {parity.poses} poses × {parity.points_per_pose} points: "
         f"max |Δsdf| {parity.max_sdf_error:.2e} m, max normal angle {angle} "
-        f"(over the {parity.normals_compared} points within {NORMAL_BAND * 100:.0f} cm of the surface) "
-        f"({np.mean(list(parity.ill_conditioned.values())):.1%} ill-conditioned points: finiteness only)"
+        f"(over the {parity.normals_compared} points within {NORMAL_BAND * 100:.0f} cm of the surface; "
+        f"{np.mean(list(parity.ill_conditioned.values())):.1%} ill-conditioned points: finiteness only)"
     )
     if args.triton:
         from ngif_export.triton import write_repository

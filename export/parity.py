@@ -119,13 +119,11 @@ def check_parity(
             good, ill_conditioned = _comparable(graph, feeds)
         ill[name] = float(ill_conditioned.mean())
         sdf_err = float(np.abs(got["sdf"] - ref["sdf"])[good].max(initial=0.0))
-        served = good & (np.abs(ref["sdf"]) < NORMAL_BAND)
-        compared += int(served.sum())
-        angle = (
-            float(angle_deg(got["normals"], ref["normals"])[served].max(initial=0.0))
-            if "normals" in got
-            else 0.0
-        )
+        angle = 0.0
+        if "normals" in got:
+            served = good & (np.abs(ref["sdf"]) < NORMAL_BAND)
+            compared += int(served.sum())
+            angle = float(angle_deg(got["normals"], ref["normals"])[served].max(initial=0.0))
         finite = all(np.isfinite(v).all() for v in got.values())
         unit = "normals" not in got or np.allclose(np.linalg.norm(got["normals"], axis=-1), 1.0, atol=1e-4)
         if not (finite and unit and np.abs(got["joints"] - ref["joints"]).max() <= 1e-4):
@@ -139,7 +137,7 @@ def check_parity(
         points_per_pose=points_per_pose,
         max_sdf_error=max_sdf,
         max_normal_angle_deg=max_angle if "normals" in outputs else None,
-        normals_compared=compared if "normals" in outputs else 0,
+        normals_compared=compared,
         worst_pose=worst,
         ill_conditioned=ill,
     )

@@ -70,13 +70,14 @@ def test_openvino_meshes_the_same_surface(garment: str) -> None:
         for b in ("cpu", "openvino")
     ]
     (cpu, cpu_normals), (ov, ov_normals) = ((s.mesh, s.normals) for s in meshes)
-    distance, nearest = cKDTree(cpu.vertices).query(ov.vertices)
-    matched = distance <= VERTEX_TOLERANCE
+    to_cpu, nearest = cKDTree(cpu.vertices).query(ov.vertices)
+    to_ov = cKDTree(ov.vertices).query(cpu.vertices)[0]
+    matched = to_cpu <= VERTEX_TOLERANCE
     assert angle_deg(ov_normals[matched], cpu_normals[nearest[matched]]).max() <= ANGLE_TOLERANCE_DEG
     # A grid corner whose SDF lies within the backends' difference of zero may take the other sign,
     # which re-triangulates the cells around it: so few vertices, all on the other mesh's surface.
-    for a, b in ((ov, cpu), (cpu, ov)):
-        moved = a.vertices[cKDTree(b.vertices).query(a.vertices)[0] > VERTEX_TOLERANCE]
+    for a, b, distance in ((ov, cpu, to_cpu), (cpu, ov, to_ov)):
+        moved = a.vertices[distance > VERTEX_TOLERANCE]
         assert len(moved) <= RETRIANGULATED * len(a.vertices), (
             f"{len(moved)} of {len(a.vertices)} vertices moved"
         )
