@@ -21,7 +21,7 @@ LABELS = {
     "no_displacement": "(b) no f_def / f_norm",
 }
 _NEEDS = {
-    "skinning": ("skinning", "skinning_free", "canonical", "residual"),
+    "skinning": ("skinning", "skinning_free", "canonical", "unposing", "residual"),
     "displacement": ("displacement",),
     "normals": ("normals",),
 }

@@ -22,7 +22,9 @@ class LossWeights:
     skinning_free: the same on every SDF, surface and box sample against the diffused body weights
     (`ngif_train.training.diffused_weights`: smooth in the space around the body, so the space between
     the legs blends both legs and loose clothing un-poses without tearing); canonical: squared
-    distance between body points un-posed with f_w's and with the true weights; residual: mean
+    distance between body points un-posed with f_w's and with the true weights; unposing: the same
+    distance, not squared (metres): a square spends f_w on the few worst points and lets it move
+    the many that the prior un-poses exactly, the plain distance keeps those; residual: mean
     square of f_w's residual logits on the skinning prior over every SDF, surface and box sample
     (keeps the mapping the prior's wherever the data does not ask otherwise); displacement:
     ‖Δp̄‖²; normals: 1 − nᵀn* on samples with |d*| < `TrainConfig.normal_band`.
@@ -32,13 +34,14 @@ class LossWeights:
     skinning: float = 0.0
     skinning_free: float = 0.0
     canonical: float = 0.0
+    unposing: float = 0.0
     residual: float = 0.0
     displacement: float = 0.0
     normals: float = 0.0
 
     def drives_training(self) -> bool:
         """Whether some term that fits a network has a positive weight (‖Δp̄‖² alone only shrinks)."""
-        return any((self.sdf, self.skinning, self.skinning_free, self.canonical, self.normals))
+        return any((self.sdf, self.skinning, self.skinning_free, self.canonical, self.unposing, self.normals))
 
 
 @dataclass(frozen=True)
@@ -131,7 +134,8 @@ def check_config(config: RunConfig) -> None:
         if missing:
             raise ConfigError(f"{where}: trains {', '.join(missing)}, which the model config switches off")
         w = stage.losses
-        if (w.skinning or w.skinning_free or w.canonical or w.residual) and "skinning" not in present:
+        mapping = (w.skinning, w.skinning_free, w.canonical, w.unposing, w.residual)
+        if any(mapping) and "skinning" not in present:
             raise ConfigError(f"{where}: skinning losses need the skinning network")
         if w.residual and config.model.skinning_prior is None:
             raise ConfigError(f"{where}: the residual loss needs the skinning prior (model.skinning_prior)")

@@ -7,6 +7,8 @@ from ngif_train.model.neural_gif import NeuralGIF
 from ngif_train.training.config import StageConfig, TrainConfig
 from ngif_train.training.dataset import Batch
 
+_DISTANCE_EPS = 1e-6  # m: keeps the gradient of the un-posing distance finite where it is zero
+
 
 def step_losses(
     model: NeuralGIF, batch: Batch, stage: StageConfig, train: TrainConfig
@@ -16,15 +18,19 @@ def step_losses(
     terms: dict[str, torch.Tensor] = {}
     if w.sdf or w.normals or w.displacement or w.skinning_free or w.residual:
         _point_losses(model, batch, stage, train, terms)
-    if w.skinning or w.canonical:
+    if w.skinning or w.canonical or w.unposing:
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
         weights = model.blend_weights(batch.body_points, joints, transforms, batch.betas)
         if w.skinning:
             terms["skinning"] = ((weights - batch.body_weights) ** 2).sum(-1).mean()
-        if w.canonical:
+        if w.canonical or w.unposing:
             predicted, _ = unpose(batch.body_points, weights, transforms)
             target, _ = unpose(batch.body_points, batch.body_weights, transforms)
-            terms["canonical"] = ((predicted - target) ** 2).sum(-1).mean()
+            squared = ((predicted - target) ** 2).sum(-1)
+            if w.canonical:
+                terms["canonical"] = squared.mean()
+            if w.unposing:
+                terms["unposing"] = torch.sqrt(squared + _DISTANCE_EPS**2).mean()
     return terms
 
 
