@@ -41,9 +41,9 @@ def test_tiny_run_learns_and_writes_everything(tiny_subject: Path, tmp_path: Pat
     assert int(rows[-1]["step"]) == config.train.total_steps
     sdf = [float(r["sdf"]) for r in rows if r["stage"] in ("sdf", "displacement")]
     assert sdf[-1] < 0.5 * sdf[0]
-    # f_w starts from the skinning prior: body points un-pose to within a few cm (RMS) from the start
-    canonical = [float(r["canonical"]) for r in rows if r["stage"] == "skinning"]
-    assert max(canonical) < 1e-3
+    # f_w starts from the skinning prior: body points un-pose to within a few cm from the start
+    unposing = [float(r["unposing"]) for r in rows if r["stage"] == "skinning"]
+    assert max(unposing) < 0.03
     assert (run / "loss.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert json.loads((run / "config.json").read_text())["train"]["seed"] == 0
     final = load_checkpoint(model_path)
@@ -126,7 +126,7 @@ def test_bad_inputs_fail_with_one_line(tiny_subject: Path, tmp_path: Path, capsy
     )
 
     def nan_losses(*args, **kwargs):
-        return {"skinning": torch.tensor(float("nan"), requires_grad=True)}
+        return {"unposing": torch.tensor(float("nan"), requires_grad=True)}
 
     monkeypatch.setattr(trainer_module, "step_losses", nan_losses)
     _fails(

@@ -62,9 +62,9 @@ def default_stages() -> tuple[StageConfig, ...]:
     """f_w alone, then f_CSDF with f_w frozen, then f_CSDF + f_def, then f_norm. The paper trains
     f_w + f_CSDF together in the second stage; on a fixed mapping f_CSDF fits far better
     (docs/training.md)."""
-    skinning = LossWeights(skinning=1.0, canonical=1.0, residual=0.1)
+    skinning = LossWeights(unposing=30.0, residual=0.1)
     return (
-        StageConfig("skinning", 1000, ("skinning",), 2e-3, 2e-4, skinning),
+        StageConfig("skinning", 3000, ("skinning",), 2e-3, 2e-4, skinning),
         StageConfig("sdf", 6000, ("sdf",), 1e-3, 1e-4, LossWeights(sdf=1.0)),
         StageConfig(
             "displacement",
