@@ -29,8 +29,8 @@ from ngif_train.synth.subject import scan_frame
 BUNDLED = EXPORTS
 # (garment, preset) → why it is not yet whole (measured at 256³, docs/evaluation.md)
 NOT_YET = {
-    ("dress", "Wave"): "lumps and specks around the raised hand: ghost area 5 %",
-    ("dress", "Sit"): "the hem below the knees frayed into specks: ghost area 7 %",
+    ("dress", "Wave"): "a lump and specks around the raised hand: ghost area 3 %",
+    ("dress", "Sit"): "the hem below the knees frayed into specks: ghost area 5 %",
     ("tight", "Wave"): "specks around the raised hand: ghost area 2 %",
     ("tight", "Sit"): "small cavities at the hip crease: ghost area 3 %",
     ("none", "Wave"): "specks around the raised hand: ghost area 5 %",

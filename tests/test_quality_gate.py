@@ -73,10 +73,10 @@ def test_bundled_graph_is_the_checkpoints_export(garment: str) -> None:
 # one twisted draw per family grew a fan of debris beside its hand there (ghost 8.7 %), the bundled
 # one (three draws) does not (docs/evaluation.md).
 HELD_OUT = {
-    ("dress", "test_walk", 0): (1.51, 0.973, 0.59),
-    ("dress", "test_arm_raise", 0): (2.44, 0.957, 0.29),
-    ("dress", "test_lunge", 0): (3.64, 0.937, 2.24),
-    ("dress", "test_walk_twist", 4): (2.43, 0.957, 1.47),
+    ("dress", "test_walk", 0): (1.32, 0.975, 0.36),
+    ("dress", "test_arm_raise", 0): (1.61, 0.972, 0.39),
+    ("dress", "test_lunge", 0): (3.22, 0.943, 1.72),
+    ("dress", "test_walk_twist", 4): (2.15, 0.962, 0.88),
     ("tight", "test_walk", 0): (1.17, 0.976, 0.68),
     ("tight", "test_arm_raise", 0): (2.46, 0.940, 1.01),
     ("tight", "test_lunge", 0): (1.75, 0.964, 0.80),
