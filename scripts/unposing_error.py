@@ -10,16 +10,19 @@ error of the canonical mapping that the `unposing` loss trains (docs/training.md
 """
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from ngif_train.cli_errors import run_cli
 from ngif_train.data.layout import SubjectDir
 from ngif_train.data.prepare import body_samples
-from ngif_train.model.affine import unpose
+from ngif_train.errors import NgifError
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.model.neural_gif import NeuralGIF
+from ngif_train.training.losses import unposing_squared
 
 
 def _posed_body_points(subject: SubjectDir, every: int, rng: np.random.Generator):
@@ -42,9 +45,7 @@ def _errors(model: NeuralGIF, frames: list, prior_only: bool) -> np.ndarray:
                 blend = model.prior_weights(points, transforms, betas)
             else:
                 blend = model.blend_weights(points, joints, transforms, betas)
-            mapped, _ = unpose(points, blend, transforms)
-            target, _ = unpose(points, weights, transforms)
-            out.append(1000 * torch.linalg.norm(mapped - target, dim=-1)[0].numpy())
+            out.append(1000 * torch.sqrt(unposing_squared(points, blend, weights, transforms))[0].numpy())
     return np.concatenate(out)
 
 
@@ -53,7 +54,7 @@ def _row(name: str, e: np.ndarray) -> str:
     return f"| {name} | {e.mean():.2f} | {p50:.2f} | {p90:.2f} | {p99:.2f} |"
 
 
-def main() -> None:
+def _main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -62,17 +63,19 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=4, help="every k-th held-out frame (default 4)")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    models = [(path, load_checkpoint(path).model) for path in args.models]
+    for path, model in models:
+        if model.skinning is None:
+            raise NgifError(f"{path} has no f_w (ablation a un-poses exactly)")
     frames = list(_posed_body_points(SubjectDir(args.data), args.every, np.random.default_rng(0)))
     print(f"{len(frames)} frames × 4000 body points; distance to the exact un-posing, mm")
     print("| mapping | mean | median | p90 | p99 |\n|---|---:|---:|---:|---:|")
-    for path in args.models:
-        model = load_checkpoint(path).model
-        if model.skinning is None:
-            raise SystemExit(f"unposing_error: {path} has no f_w (ablation a un-poses exactly)")
-        if path == args.models[0] and (model.anchor_prior is not None or model.prior is not None):
-            print(_row(f"{path}: its prior alone", _errors(model, frames, prior_only=True)))
+    first_path, first = models[0]
+    if first.anchor_prior is not None or first.prior is not None:
+        print(_row(f"{first_path}: its prior alone", _errors(first, frames, prior_only=True)))
+    for path, model in models:
         print(_row(f"{path}", _errors(model, frames, prior_only=False)))
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_cli("unposing_error", _main))

@@ -24,14 +24,22 @@ def step_losses(
         if w.skinning:
             terms["skinning"] = ((weights - batch.body_weights) ** 2).sum(-1).mean()
         if w.canonical or w.unposing:
-            predicted, _ = unpose(batch.body_points, weights, transforms)
-            target, _ = unpose(batch.body_points, batch.body_weights, transforms)
-            squared = ((predicted - target) ** 2).sum(-1)
+            squared = unposing_squared(batch.body_points, weights, batch.body_weights, transforms)
             if w.canonical:
                 terms["canonical"] = squared.mean()
             if w.unposing:
                 terms["unposing"] = torch.sqrt(squared + _DISTANCE_EPS**2).mean()
     return terms
+
+
+def unposing_squared(
+    points: torch.Tensor, weights: torch.Tensor, true_weights: torch.Tensor, transforms: torch.Tensor
+) -> torch.Tensor:
+    """Squared distance (B, K) between posed points (B, K, 3) un-posed with blend `weights` and with
+    their `true_weights` (B, K, 24), under joint transforms (B, 24, 4, 4)."""
+    mapped, _ = unpose(points, weights, transforms)
+    target, _ = unpose(points, true_weights, transforms)
+    return ((mapped - target) ** 2).sum(-1)
 
 
 def _point_losses(
