@@ -1,4 +1,5 @@
-"""One animation: pose → joints → tight grid → narrow-band SDF → marching cubes → normals → GLB.
+"""One animation: pose → joints → tight grid → narrow-band SDF → marching cubes → cavities filled →
+normals → GLB.
 
 ``extract`` (grid → mesh → unit normals) is the one mesher: the server's ``animate`` and
 ``ngif-eval`` (``ngif_train.evaluation.reconstruct``, with torch callables) both call it.
@@ -13,6 +14,7 @@ from typing import Literal
 
 import numpy as np
 
+from ngif_serve.engine.cavities import fill_cavities
 from ngif_serve.engine.extraction import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ, SdfFn, sample_sdf
 from ngif_serve.engine.glb import encode_glb
 from ngif_serve.engine.grid import GridPlan, plan_grid
@@ -47,8 +49,9 @@ def extract(
     check: Callable[[], None] = _no_check,
     max_faces: int | None = None,
 ) -> Surface:
-    """Narrow-band sampling of ``sdf`` on ``plan``, marching cubes, then unit normals: ``normals`` at
-    the vertices (``None``: the mesh's own vertex normals), unusable rows replaced by the mesh's.
+    """Narrow-band sampling of ``sdf`` on ``plan``, marching cubes, interior cavities filled
+    (``fill_cavities``), then unit normals: ``normals`` at the vertices (``None``: the mesh's own
+    vertex normals), unusable rows replaced by the mesh's.
     ``timer`` gets stages grid, mc and normals; ``check`` runs between them. Raises ``EmptySurfaceError``, and
     ``MeshTooLargeError`` past ``max_faces`` (before any normal is computed)."""
     timer = StageTimer() if timer is None else timer
@@ -56,7 +59,7 @@ def extract(
         field = sample_sdf(plan, sdf, lipschitz, fine_lipschitz)
     check()
     with timer.stage("mc"):
-        mesh = extract_mesh(plan, field.values, field.cell_mask)
+        mesh = fill_cavities(extract_mesh(plan, field.values, field.cell_mask), plan)
     if max_faces is not None and len(mesh.faces) > max_faces:
         raise MeshTooLargeError(f"{len(mesh.faces)} faces, over this server's cap of {max_faces}")
     check()

@@ -12,8 +12,8 @@ from dataclasses import astuple, dataclass
 import igl
 import numpy as np
 import trimesh
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+
+from ngif_serve.engine.cavities import face_components
 
 GHOST_DISTANCE = 0.02  # metres: predicted surface farther than this from the ground truth is ghost
 TOUCH_DISTANCE = 0.01  # metres: a predicted component with a point this close touches the ground truth
@@ -90,13 +90,8 @@ def fscore(pred_to_gt: np.ndarray, gt_to_pred: np.ndarray, threshold: float) -> 
 def component_labels(mesh: trimesh.Trimesh) -> np.ndarray:
     """Connected-component label (F,) of each triangle: triangles sharing a vertex are connected,
     and vertices at the same position count as one."""
-    _, merged = np.unique(mesh.vertices, axis=0, return_inverse=True)
-    faces = merged.reshape(-1)[mesh.faces]
-    edges = faces[:, [0, 1, 1, 2]].reshape(-1, 2)
-    n = int(faces.max()) + 1
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    return labels[faces[:, 0]]
+    unique, merged = np.unique(mesh.vertices, axis=0, return_inverse=True)
+    return face_components(merged.reshape(-1)[mesh.faces], len(unique))
 
 
 def ghost_components(
