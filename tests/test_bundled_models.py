@@ -31,8 +31,8 @@ BUNDLED = EXPORTS
 NOT_YET = {
     ("dress", "Wave"): "a lump and specks around the raised hand: ghost area 3 %",
     ("dress", "Sit"): "the hem below the knees frayed into specks: ghost area 5 %",
-    ("tight", "Wave"): "specks around the raised hand: ghost area 2 %",
-    ("tight", "Sit"): "small cavities at the hip crease: ghost area 3 %",
+    ("tight", "Wave"): "lumps and 4 specks at the raised hand: ghost area 2 %",
+    ("tight", "Sit"): "a bulge under the seat, where the thighs meet the buttocks: ghost area 2 %",
     ("none", "Wave"): "specks around the raised hand: ghost area 5 %",
     ("none", "Sit"): "specks at the hip crease: ghost area 3 %",
 }

@@ -73,17 +73,17 @@ def test_bundled_graph_is_the_checkpoints_export(garment: str) -> None:
 # one twisted draw per family grew a fan of debris beside its hand there (ghost 8.7 %), the bundled
 # one (three draws) does not (docs/evaluation.md).
 HELD_OUT = {
-    ("dress", "test_walk", 0): (1.32, 0.975, 0.36),
-    ("dress", "test_arm_raise", 0): (1.61, 0.972, 0.39),
-    ("dress", "test_lunge", 0): (3.22, 0.943, 1.72),
-    ("dress", "test_walk_twist", 4): (2.15, 0.962, 0.88),
-    ("tight", "test_walk", 0): (1.17, 0.976, 0.68),
-    ("tight", "test_arm_raise", 0): (2.46, 0.940, 1.01),
-    ("tight", "test_lunge", 0): (1.75, 0.964, 0.80),
-    ("tight", "test_walk_twist", 4): (2.09, 0.952, 1.76),
-    ("none", "test_walk", 0): (1.82, 0.967, 0.39),  # the multi-shape model at its mean (training) shape
-    ("none", "test_arm_raise", 0): (2.71, 0.945, 0.27),
-    ("none", "test_lunge", 0): (2.06, 0.954, 0.45),
+    ("dress", "test_walk", 0): (1.38, 0.975, 0.25),
+    ("dress", "test_arm_raise", 0): (1.61, 0.972, 0.40),
+    ("dress", "test_lunge", 0): (3.22, 0.943, 1.77),
+    ("dress", "test_walk_twist", 4): (2.15, 0.962, 0.70),
+    ("tight", "test_walk", 0): (0.85, 0.986, 0.00),
+    ("tight", "test_arm_raise", 0): (1.11, 0.978, 0.66),
+    ("tight", "test_lunge", 0): (1.05, 0.981, 0.01),
+    ("tight", "test_walk_twist", 4): (0.99, 0.981, 0.31),
+    ("none", "test_walk", 0): (1.93, 0.967, 0.38),  # the multi-shape model at its mean (training) shape
+    ("none", "test_arm_raise", 0): (2.85, 0.945, 0.27),
+    ("none", "test_lunge", 0): (2.07, 0.954, 0.42),
 }
 P2S_MARGIN = 1.25  # a retrained or re-exported model may be this much worse before the gate fails
 IOU_MARGIN = 0.015
