@@ -1,4 +1,4 @@
-"""The shape set for a multi-shape model: which shapes, which motions, the manifest, the CLI."""
+"""The shape set for a multi-shape model: which shapes, which frames, the manifest, the CLI."""
 
 import sys
 from pathlib import Path
@@ -6,17 +6,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ngif_train.data import cli
+from ngif_train.body.mannequin import load_mannequin
+from ngif_train.data import cli, synthesize
 from ngif_train.data.shape_set import (
     MANIFEST,
+    ShapeFrames,
     default_shapes,
     read_manifest,
-    shape_motions,
+    shape_frames,
     training_dirs,
     write_manifest,
 )
 from ngif_train.errors import DataError
-from ngif_train.synth.motions import TEST_MOTIONS, TRAIN_MOTIONS
+from ngif_train.synth.motions import MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS
 
 
 def _betas(role: str) -> np.ndarray:
@@ -49,14 +51,31 @@ def test_test_shapes_are_new_and_beyond_shapes_lie_at_three_sigma() -> None:
     assert len({s.name for s in default_shapes()}) == len(default_shapes())
 
 
-def test_training_motions_are_dealt_once_and_test_shapes_hold_the_held_out_ones() -> None:
+def test_training_frames_are_dealt_once_and_every_shape_sees_every_family(monkeypatch) -> None:
+    def still(name: str, *_args) -> tuple[np.ndarray, np.ndarray]:  # the frame count, without FK
+        return np.zeros((MOTIONS[name].frames, 72)), np.zeros((MOTIONS[name].frames, 3))
+
+    monkeypatch.setattr(synthesize, "motion_frames", still)
+    frame_params = synthesize.frame_params
     shapes = default_shapes()
-    motions = shape_motions(shapes)
-    dealt = [m for s in shapes if s.role == "train" for m in motions[s.name]]
-    assert sorted(dealt) == sorted(TRAIN_MOTIONS)
-    assert all(motions[s.name] == TEST_MOTIONS for s in shapes if s.role != "train")
-    sizes = [len(motions[s.name]) for s in shapes if s.role == "train"]
+    plan = shape_frames(shapes)
+    body = load_mannequin(None)
+    library, _ = frame_params(TRAIN_MOTIONS, None, body)
+    dealt = {
+        s.name: frame_params(plan[s.name].motions, None, body, plan[s.name].share)
+        for s in shapes
+        if s.role == "train"
+    }
+    ids = [f for params, _ in dealt.values() for f in params.frame_ids]
+    assert sorted(ids) == sorted(library.frame_ids)
+    sizes = [len(params) for params, _ in dealt.values()]
     assert max(sizes) - min(sizes) <= 1
+    families = {MOTIONS[m].family for m in TRAIN_MOTIONS}
+    for params, split in dealt.values():
+        assert {MOTIONS[m].family for m in split.train} == families
+        assert set(split.train) == set(params.motions)
+        assert not split.test and not split.ood
+    assert all(plan[s.name] == ShapeFrames(TEST_MOTIONS, None) for s in shapes if s.role != "train")
 
 
 def test_manifest_round_trip_and_the_training_directories(tmp_path: Path) -> None:

@@ -4,9 +4,10 @@
     SET/NAME/           one subject directory per shape (docs/data.md)
 
 Roles: `train` shapes span β1…β3 at ±2σ (the mean shape, ±2 on each, four corners) and share out
-the library's training motions between them (each motion goes to one shape, so the set holds the
-library's ~1100 training frames once); `test` shapes lie inside that range and `beyond` shapes at
-±3σ, outside it; both hold only the held-out motions (TEST_MOTIONS) and no training samples.
+the frames of the library's training motions between them (frame j to shape j mod 11, so every
+shape sees every motion, at its own phases, and the set holds the library's ~1700 training frames
+once); `test` shapes lie inside that range and `beyond` shapes at ±3σ, outside it; both hold only
+the held-out motions (TEST_MOTIONS) and no training samples.
 """
 
 import json
@@ -67,13 +68,21 @@ def default_shapes() -> tuple[Shape, ...]:
     return tuple(out)
 
 
-def shape_motions(shapes: tuple[Shape, ...]) -> dict[str, tuple[str, ...]]:
-    """Library motions per shape: the training motions dealt round-robin to the training shapes
-    (the library lists them by family, so each shape gets a spread of families), the held-out
-    motions to every test and beyond shape."""
+@dataclass(frozen=True)
+class ShapeFrames:
+    """The library frames one shape of the set holds: its motions, and its `share` (k, n) of their
+    frames (`synthesize.frame_params`; None: every frame)."""
+
+    motions: tuple[str, ...]
+    share: tuple[int, int] | None
+
+
+def shape_frames(shapes: tuple[Shape, ...]) -> dict[str, ShapeFrames]:
+    """Frames per shape: the training motions' frames dealt round-robin to the training shapes,
+    the held-out motions, every frame, to every test and beyond shape."""
     train = [s.name for s in shapes if s.role == "train"]
-    dealt = {name: TRAIN_MOTIONS[i :: len(train)] for i, name in enumerate(train)}
-    return {s.name: dealt[s.name] if s.role == "train" else TEST_MOTIONS for s in shapes}
+    dealt = {name: ShapeFrames(TRAIN_MOTIONS, (i, len(train))) for i, name in enumerate(train)}
+    return {s.name: dealt[s.name] if s.role == "train" else ShapeFrames(TEST_MOTIONS, None) for s in shapes}
 
 
 def write_manifest(root: Path, shapes: tuple[Shape, ...], garment: str) -> None:
@@ -150,12 +159,13 @@ def build_shape_set(
 
     start = time.perf_counter()
     counts = {"train": 0, "test": 0}
-    motions = shape_motions(shapes)
+    plan = shape_frames(shapes)
     for shape in shapes:
         train = shape.role == "train"
         report = synthesize_subject(
             root / shape.name,
-            motions=motions[shape.name],
+            motions=plan[shape.name].motions,
+            share=plan[shape.name].share,
             frames_per_motion=frames if train else test_frames,
             garment=garment,
             betas=np.asarray(shape.betas),

@@ -34,10 +34,14 @@ class SynthReport:
 
 
 def frame_params(
-    motions: tuple[str, ...], frames_per_motion: int | None, body: BodyModel
+    motions: tuple[str, ...],
+    frames_per_motion: int | None,
+    body: BodyModel,
+    share: tuple[int, int] | None = None,
 ) -> tuple[SubjectParams, Split]:
     """Parameters of every frame of the named library motions (each with its own frame count
-    unless `frames_per_motion` is given), and the library's split."""
+    unless `frames_per_motion` is given), and the library's split. `share` = (k, n) keeps every
+    n-th frame of the motions' frames in order from the k-th: share k of n subjects dealt them."""
     ids, labels, poses, trans = [], [], [], []
     for name in motions:
         p, t = motion_frames(name, body.skeleton, body.betas, frames_per_motion)
@@ -45,17 +49,21 @@ def frame_params(
         labels += [name] * len(p)
         poses.append(p)
         trans.append(t)
+    keep = np.arange(len(ids))
+    if share is not None:
+        keep = keep[share[0] :: share[1]]
     params = SubjectParams(
-        tuple(ids),
-        tuple(labels),
-        np.concatenate(poses),
-        np.tile(body.betas, (len(ids), 1)),
-        np.concatenate(trans),
+        tuple(ids[i] for i in keep),
+        tuple(labels[i] for i in keep),
+        np.concatenate(poses)[keep],
+        np.tile(body.betas, (len(keep), 1)),
+        np.concatenate(trans)[keep],
     )
+    held = set(params.motions)
     split = Split(
-        train=tuple(m for m in motions if m in TRAIN_MOTIONS),
-        test=tuple(m for m in motions if m in TEST_MOTIONS),
-        ood=tuple(m for m in motions if m in OOD_MOTIONS),
+        train=tuple(m for m in motions if m in TRAIN_MOTIONS and m in held),
+        test=tuple(m for m in motions if m in TEST_MOTIONS and m in held),
+        ood=tuple(m for m in motions if m in OOD_MOTIONS and m in held),
     )
     return params, split
 
@@ -119,11 +127,13 @@ def synthesize_subject(
     garment: str = "dress",
     betas: np.ndarray | None = None,
     poses_file: str | Path | None = None,
+    share: tuple[int, int] | None = None,
     seed: int = 0,
     workers: int = 2,
     progress: bool = True,
 ) -> SynthReport:
-    """Write (or complete) a synthetic subject under `root`; frames already written are kept."""
+    """Write (or complete) a synthetic subject under `root`; frames already written are kept.
+    `share` = (k, n): only the k-th of n shares of the library motions' frames (`frame_params`)."""
     if garment not in GARMENTS:
         raise UsageError(f"unknown garment {garment!r}; choose from {', '.join(GARMENTS)}")
     start = time.perf_counter()
@@ -141,7 +151,7 @@ def synthesize_subject(
         if unknown:
             raise UsageError(f"unknown motion(s) {', '.join(unknown)}; known: {', '.join(MOTIONS)}")
         body = load_mannequin(betas)
-        params, split = frame_params(tuple(names), frames_per_motion, body)
+        params, split = frame_params(tuple(names), frames_per_motion, body, share)
     _check_same_subject(subject, params, garment, seed)
     subject.write_body(body)
     subject.write_params(params)
