@@ -71,8 +71,37 @@ def test_several_bodies_need_a_multi_shape_model() -> None:
         model.set_bodies(bodies)
 
 
-@pytest.mark.parametrize("anchors", [64, 0])
-def test_a_one_shape_multi_shape_model_with_zero_beta_weights_is_the_single_shape_model(anchors: int) -> None:
+def test_the_shape_map_takes_an_unseen_body_to_the_mean_shape() -> None:
+    """Its defining property, through the model: the posed vertices of a body between the training
+    shapes, un-posed with their own weights, land on the mean training shape's rest vertices."""
+    bodies = [load_mannequin(_betas(b)) for b in (-2.0, 0.0, 2.0)]
+    unseen = load_mannequin(_betas(1.0))
+    config = ModelConfig(skinning=TINY, displacement=None, sdf=TINY, normals=None, betas_input=True)
+    pose = torch.tensor(np.random.default_rng(0).normal(0, 0.3, (1, 72)), dtype=torch.float32)
+    posed, _ = unseen.pose(pose[0].numpy())
+    points = torch.as_tensor(posed, dtype=torch.float32)
+    weights = torch.as_tensor(unseen.weights, dtype=torch.float32)[None]
+    betas = torch.as_tensor(unseen.betas, dtype=torch.float32)[None]
+    gaps = {}
+    for shape_map in (False, True):
+        model = NeuralGIF(replace(config, shape_map=shape_map), bodies[0].skeleton)
+        model.set_bodies(bodies)
+        with torch.no_grad():
+            q = model.query(points, pose, betas, torch.zeros(1, 3), weights=weights)
+        gaps[shape_map] = np.linalg.norm(q.canonical[0].numpy() - bodies[1].vertices, axis=-1)
+    assert gaps[True].mean() < 5e-4 and gaps[True].max() < 3e-3  # measured 0.2 / 2.0 mm
+    assert gaps[False].mean() > 0.03  # its own rest pose: a taller body, centimetres off
+
+
+def test_a_shape_map_needs_a_multi_shape_model() -> None:
+    with pytest.raises(ConfigError, match="betas_input"):
+        ModelConfig(shape_map=True)
+
+
+@pytest.mark.parametrize(("anchors", "shape_map"), [(64, False), (0, False), (0, True)])
+def test_a_one_shape_multi_shape_model_with_zero_beta_weights_is_the_single_shape_model(
+    anchors: int, shape_map: bool
+) -> None:
     """Same weights, β's input columns zero: the multi-shape path gives the single-shape SDF and
     normals at the subject's betas (β enters every network as its last inputs)."""
     body = load_mannequin(_betas(1.5))
@@ -84,7 +113,7 @@ def test_a_one_shape_multi_shape_model_with_zero_beta_weights_is_the_single_shap
         skinning_prior=PriorConfig(floor=0.005, spread=0.1, anchors=anchors),
     )
     single = NeuralGIF(config, body.skeleton)
-    multi = NeuralGIF(replace(config, betas_input=True), body.skeleton)
+    multi = NeuralGIF(replace(config, betas_input=True, shape_map=shape_map), body.skeleton)
     single.set_bodies([body])
     multi.set_bodies([body])
     torch.manual_seed(0)
@@ -98,7 +127,7 @@ def test_a_one_shape_multi_shape_model_with_zero_beta_weights_is_the_single_shap
             elif name.endswith("mlp.inp.weight"):
                 value.zero_()[:, : state[name].shape[1]] = state[name]
             else:
-                assert name.endswith(("anchor_dirs", "shape_dirs")), name
+                assert name.endswith(("anchor_dirs", "shape_dirs", "mean_betas")), name
     pose = torch.randn(1, 72) * 0.3
     betas = torch.as_tensor(body.betas, dtype=torch.float32)[None]
     transl = torch.tensor([[0.1, -0.2, 0.3]])
@@ -138,7 +167,7 @@ def _multi_shape_config() -> RunConfig:
     stages = list(config.train.stages)
     stages[2] = replace(stages[2], train=(*stages[2].train, "shape_displacement"))
     tiny = NetConfig(width=32, depth=2, octaves=2)
-    model = replace(config.model, betas_input=True, shape_displacement=tiny)
+    model = replace(config.model, betas_input=True, shape_map=True, shape_displacement=tiny)
     return replace(config, model=model, train=replace(config.train, stages=tuple(stages)))
 
 
@@ -173,10 +202,10 @@ def test_a_two_shape_model_separates_the_shapes(two_shapes: list[Path], trained:
         with torch.no_grad():
             sdf.append(ckpt.model.sdf(torch.as_tensor(points, dtype=torch.float32), *args).numpy())
     for i in range(2):
-        assert ((sdf[i] < 0) == (truth[i] < 0)).mean() > 0.85  # a tiny model (measured 0.90–0.92)
+        assert ((sdf[i] < 0) == (truth[i] < 0)).mean() > 0.85  # a tiny model (measured 0.89–0.92)
         own, other = sdf[i][only[i]], sdf[1 - i][only[i]]
         assert (own < other).mean() > 0.9  # nearer the inside with the body's own β (0.97–1.0)
-        assert ((own < 0) & (other > 0)).mean() > 0.6  # inside with its β, outside with the other's (0.83–)
+        assert ((own < 0) & (other > 0)).mean() > 0.6  # inside with its β, outside with the other's (0.81–)
 
 
 @pytest.mark.slow

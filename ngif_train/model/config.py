@@ -76,6 +76,9 @@ class ModelConfig:
     ignored without). betas_input: a multi-shape model (the paper's §3.4): β is an input of f_w,
     f_def, f_CSDF and f_norm, and the skinning prior's canonical geometry follows β (fitted
     linearly over the training bodies, `ngif_train.model.shape_fit`); off, one body shape.
+    shape_map: a multi-shape model's canonical space is the mean training shape's rest pose,
+    reached from a body's own by per-joint affine maps fitted to the training bodies
+    (`ngif_train.model.shape_map`); off, each body's own rest pose (f_def-β learns the offset).
     gravity_input: the direction of gravity in the root joint's frame, R₀ᵀ(0, −1, 0), is an input
     of f_def, f_CSDF and f_norm, so a garment that hangs plumb while the pelvis tilts can be
     learned; it is unchanged by turns about the vertical, which still move the surface rigidly.
@@ -95,6 +98,7 @@ class ModelConfig:
     cycle_gate: float | None = None  # m: sdf ≥ (cycle distance − this) (needs the skinning prior)
     cycle_feature: bool = True  # the cycle distance is an input of f_CSDF and f_norm
     betas_input: bool = False  # multi-shape: β conditions every network and the prior
+    shape_map: bool = False  # multi-shape: canonical space is the mean shape's (needs betas_input)
     gravity_input: bool = False  # gravity in the root frame conditions f_def, f_CSDF and f_norm
     base_frequency: float = math.pi  # rad/m of the lowest octave
     leaky_slope: float = 0.1
@@ -102,6 +106,8 @@ class ModelConfig:
     def __post_init__(self) -> None:
         if self.betas_input and self.skinning_parts:
             raise ConfigError("model.betas_input does not support skinning_parts (per-joint f_w)")
+        if self.shape_map and not self.betas_input:
+            raise ConfigError("model.shape_map needs a multi-shape model (model.betas_input)")
 
 
 def to_dict(config: Any) -> dict[str, Any]:

@@ -22,6 +22,7 @@ _PAIR = 2 * 5  # a squared distance as [p, ‖p‖², 1]·[−2q, 1, ‖q‖²] 
 _DISTANCES = _PAIR * NUM_JOINTS  # distances to the 24 joints (f_w's feature, f_def's and f_CSDF's)
 _PRIOR = (2 * 3 + _PAIR) * NUM_JOINTS  # the capsule prior: (p − a)·d and ‖p − a‖² for the 24 capsules
 _CYCLE = _PRIOR + _BLEND + 2 * 9  # cycle distance: the capsule prior at p̄, its transform blend, re-posing p̄
+_SHAPE_MAP = _BLEND + 2 * 9  # the shape map: blending the 24 Sᵢ(β), applying the inverse (shape_map)
 
 
 def _anchor_prior(anchors: int) -> int:
@@ -86,6 +87,7 @@ def count_flops(config: ModelConfig) -> FlopCount:
         + (_CHAIN if config.pose_chain else 0)
         + (_CYCLE if prior and (config.cycle_gate is not None or config.cycle_feature) else 0)
         + (_JOINT_FRAMES if frames else 0)
+        + (_SHAPE_MAP if config.shape_map else 0)
         + _DISTANCES
         * (1 + int(config.skinning is not None and not frames) + int(config.displacement is not None)),
         displacement=_net(config.displacement, cond, 3) + _net(config.shape_displacement, NUM_BETAS, 3),

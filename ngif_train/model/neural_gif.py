@@ -2,13 +2,16 @@
 
     w   = softmax(log(w_prior(p) + ε) + Δ),  Δ = b·tanh(f_w(R₀ᵀ(p − J₀), ‖p − Jⱼ‖/Σ‖p − Jⱼ‖) / b)
     p̄   = (Σ wᵢBᵢ)⁻¹ p                                   closed-form affine inverse
+    p̄  ← (Σ wᵢSᵢ(β))⁻¹ p̄                                 with `shape_map`: to the mean shape's rest pose
     Δp̄  = f_def(p̄ − J̄₀, [w'∘θ, ‖p̄ − J̄ⱼ‖])  (+ f_def-β(p̄ − J̄₀, β) when enabled)
     c   = ‖LBS(p̄, w_prior(p̄)) − p‖                        the cycle distance
     d   = max(f_CSDF(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖, c/s]), c − g),  q = p̄ + Δp̄
     n   = normalise((Σ wᵢBᵢ)₃ₓ₃⁻ᵀ f_norm(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖, c/s]))
 
 A multi-shape model (`betas_input`) appends β to the conditioning of f_w, f_def, f_CSDF and f_norm,
-and its prior's anchors or capsules follow β (linear fits over the training bodies).
+and its prior's anchors or capsules follow β (linear fits over the training bodies). With
+`shape_map`, its canonical space is the mean training shape's rest pose (`shape_map`): J̄ⱼ are then
+that shape's joints, and the cycle distance is taken in the body's own rest pose, before the map.
 With `gravity_input`, w'∘θ is followed by gravity's direction in the root frame, R₀ᵀ(0, −1, 0),
 wherever it conditions f_def, f_CSDF and f_norm: a dress hangs plumb when the pelvis tilts.
 Bᵢ include the translation, Jⱼ are the posed joints and J̄ⱼ the canonical (rest) joints of β;
@@ -46,6 +49,7 @@ from ngif_train.model.features import (
 )
 from ngif_train.model.fields import Field
 from ngif_train.model.part_skinning import PartSkinning
+from ngif_train.model.shape_map import ShapeMap
 from ngif_train.model.skinning_prior import SkinningPrior
 
 POSE_COND_DIM = 3 * (NUM_JOINTS - 1)  # w∘θ without the root
@@ -70,7 +74,7 @@ class Query:
     sdf: torch.Tensor  # (B, N)
     weights: torch.Tensor  # (B, N, 24)
     residual: torch.Tensor | None  # (B, N, 24) f_w's bounded residual on the prior, None without one
-    canonical: torch.Tensor  # (B, N, 3) p̄
+    canonical: torch.Tensor  # (B, N, 3) p̄ (with `shape_map`, in the mean shape's rest pose)
     delta: torch.Tensor | None  # (B, N, 3) Δp̄ (+ shape displacement), None when not run
     normals: torch.Tensor | None  # (B, N, 3) posed-space unit normals
 
@@ -105,6 +109,7 @@ class NeuralGIF(torch.nn.Module):
         self.shape_net = (
             Field(config.shape_displacement, config, NUM_BETAS, 3) if config.shape_displacement else None
         )
+        self.shape_map = ShapeMap() if config.shape_map else None
         if config.pose_chain:
             self.register_buffer("chain", chain_matrix(self.skeleton.parents), persistent=False)
         self.prior = None  # the capsules: the mapping's prior without anchors, and the cycle distance's
@@ -170,7 +175,7 @@ class NeuralGIF(torch.nn.Module):
         betas = np.stack([b.betas for b in bodies])
         vertices = np.stack([b.vertices for b in bodies])
         weights = np.stack([b.weights for b in bodies])
-        for prior in (self.prior, self.anchor_prior):
+        for prior in (self.prior, self.anchor_prior, self.shape_map):
             if prior is not None:
                 prior.set_shapes(betas, vertices, weights)
 
@@ -221,11 +226,16 @@ class NeuralGIF(torch.nn.Module):
         leaves out the cycle gate (training fits the networks' own SDF).
         """
         joints, transforms = self.skeleton(pose, betas, transl)
-        rest = self.skeleton.joints_rest(betas)
         residual = None
         if weights is None:
             weights, residual = self.skinning_weights(points, joints, transforms, betas)
-        canonical, inv_rot = unpose(points, weights, transforms)
+        own, inv_rot = unpose(points, weights, transforms)  # the body's own rest pose
+        canonical, inv_shape = own, None
+        if self.shape_map is not None:
+            canonical, inv_shape = self.shape_map(own, weights, betas)
+            rest = self.skeleton.joints_rest(self.shape_map.mean_betas.expand_as(betas))
+        else:
+            rest = self.skeleton.joints_rest(betas)
         pose_cond = weighted_pose(weights @ self.chain if self.config.pose_chain else weights, pose)
         if self.config.gravity_input:
             down = root_down(transforms)[:, None, :].expand(-1, points.shape[1], -1)
@@ -242,9 +252,7 @@ class NeuralGIF(torch.nn.Module):
                 delta = delta + self.shape_net(canonical - origin, shape)
         q = canonical if delta is None else canonical + delta
         gated = gate and self.config.cycle_gate is not None and self.prior is not None
-        cycle = (
-            self.cycle_distance(points, canonical, transforms, betas) if gated or self.cycle_feature else None
-        )
+        cycle = self.cycle_distance(points, own, transforms, betas) if gated or self.cycle_feature else None
         cond = torch.cat([pose_cond, joint_distances(q, rest)], -1)
         if self.cycle_feature:
             assert cycle is not None
@@ -259,6 +267,8 @@ class NeuralGIF(torch.nn.Module):
             if self.normal_net is None:
                 raise ValueError("this model has no normal network")
             canonical_normal = self.normal_net(q - origin, cond)
+            if inv_shape is not None:  # the map's 3×3 applies before the pose's
+                canonical_normal = apply_3x3(inv_shape.transpose(-1, -2), canonical_normal)
             # Normals map with the inverse transpose of the blended 3×3 (a rotation when rigid).
             normal = safe_normalise(apply_3x3(inv_rot.transpose(-1, -2), canonical_normal))
         return Query(
