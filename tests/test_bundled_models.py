@@ -33,8 +33,8 @@ NOT_YET = {
     ("dress", "Sit"): "the hem below the knees frayed into specks: ghost area 5 %",
     ("tight", "Wave"): "lumps and 4 specks at the raised hand: ghost area 2 %",
     ("tight", "Sit"): "a bulge under the seat, where the thighs meet the buttocks: ghost area 2 %",
-    ("none", "Wave"): "lumps and a speck at the raised arm and hand: ghost area 4 %",
-    ("none", "Sit"): "5 specks at the hip crease: ghost area 2 %",
+    ("none", "Wave"): "lumps at the raised forearm and hand: ghost area 4 %",
+    ("none", "Sit"): "3 specks in the crotch between the thighs: ghost area 2 %",
 }
 CASES = [
     pytest.param(g, p, marks=pytest.mark.xfail(strict=True, reason=NOT_YET[g, p]))

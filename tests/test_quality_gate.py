@@ -81,9 +81,9 @@ HELD_OUT = {
     ("tight", "test_arm_raise", 0): (1.11, 0.978, 0.66),
     ("tight", "test_lunge", 0): (1.05, 0.981, 0.01),
     ("tight", "test_walk_twist", 4): (0.99, 0.981, 0.31),
-    ("none", "test_walk", 0): (1.51, 0.979, 0.59),  # the multi-shape model at its mean (training) shape
-    ("none", "test_arm_raise", 0): (1.79, 0.966, 1.19),
-    ("none", "test_lunge", 0): (1.34, 0.977, 0.09),
+    ("none", "test_walk", 0): (1.24, 0.982, 0.25),  # the multi-shape model at its mean (training) shape
+    ("none", "test_arm_raise", 0): (1.48, 0.976, 0.68),
+    ("none", "test_lunge", 0): (1.06, 0.984, 0.02),
 }
 P2S_MARGIN = 1.25  # a retrained or re-exported model may be this much worse before the gate fails
 IOU_MARGIN = 0.015
