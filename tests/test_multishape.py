@@ -89,8 +89,8 @@ def test_the_shape_map_takes_an_unseen_body_to_the_mean_shape() -> None:
         with torch.no_grad():
             q = model.query(points, pose, betas, torch.zeros(1, 3), weights=weights)
         gaps[shape_map] = np.linalg.norm(q.canonical[0].numpy() - bodies[1].vertices, axis=-1)
-    assert gaps[True].mean() < 5e-4 and gaps[True].max() < 3e-3  # measured 0.2 / 2.0 mm
-    assert gaps[False].mean() > 0.03  # its own rest pose: a taller body, centimetres off
+    assert gaps[True].mean() < 5e-4 and gaps[True].max() < 3e-3  # measured 0.21 / 1.8 mm
+    assert gaps[False].mean() > 0.03  # its own rest pose: a taller body, centimetres off (37 mm)
 
 
 def test_a_shape_map_needs_a_multi_shape_model() -> None:

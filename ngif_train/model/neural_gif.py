@@ -10,7 +10,7 @@
 
 A multi-shape model (`betas_input`) appends β to the conditioning of f_w, f_def, f_CSDF and f_norm,
 and its prior's anchors or capsules follow β (linear fits over the training bodies). With
-`shape_map`, its canonical space is the mean training shape's rest pose (`shape_map`): J̄ⱼ are then
+`shape_map`, its canonical space is the mean training shape's rest pose (`ShapeMap`): J̄ⱼ are then
 that shape's joints, and the cycle distance is taken in the body's own rest pose, before the map.
 With `gravity_input`, w'∘θ is followed by gravity's direction in the root frame, R₀ᵀ(0, −1, 0),
 wherever it conditions f_def, f_CSDF and f_norm: a dress hangs plumb when the pelvis tilts.
