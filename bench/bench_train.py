@@ -10,7 +10,8 @@ Builds the subject first when `--data` does not exist (`ngif-data build --garmen
 inside the training range by `scripts/eval_shapes.py`).
 Prints the build and training wall times (process start to model.pt, data loading included), the
 FLOPs per point of the model, the evaluation table on the held-out sequences at 256³ and each
-target of the subject with the measured figure. A figure, not a test: nothing is asserted.
+target of the subject with the measured figure and its ceiling (`ngif-eval --ceiling`: the scans'
+own signed distance meshed the same way). A figure, not a test: nothing is asserted.
 """
 
 import argparse
@@ -39,6 +40,16 @@ TRAIN_MINUTES = 45.0
 
 def _run(args: list[str]) -> None:
     subprocess.run([sys.executable, "-m", *args], check=True)
+
+
+def _means(paths: list[Path]) -> tuple[list[dict[str, str]], dict[str, float]]:
+    """The rows of these metrics.csv files and their means."""
+    rows = []
+    for path in paths:
+        with open(path, newline="") as f:
+            rows += list(csv.DictReader(f))
+    keys = ("iou", "p2s_mm", "fscore", "ghost_pct", "seconds")
+    return rows, {k: float(np.mean([float(r[k]) for r in rows])) for k in keys}
 
 
 def main() -> None:
@@ -84,20 +95,15 @@ def main() -> None:
             str(args.eval_every),
         ]
         subprocess.run([sys.executable, *command], check=True)
-        inside = [s.name for s in read_manifest(args.data) if s.role == "test"]
-        paths = [args.out / "eval" / name / "shapes" / "metrics.csv" for name in inside]
+        inside = [args.out / "eval" / s.name for s in read_manifest(args.data) if s.role == "test"]
+        paths = {run: [d / run / "metrics.csv" for d in inside] for run in ("shapes", "ceiling")}
     else:
         evaluate = ["ngif_train.evaluation.cli", "--data", str(args.data), "--model", str(model)]
         evaluate += ["--out", str(args.out / "eval"), "--resolution", str(args.resolution)]
         evaluate += ["--every", str(args.eval_every), "--threads", str(args.threads), "--no-progress"]
-        _run(evaluate)
-        paths = [args.out / "eval" / "full" / "metrics.csv"]
-    rows = []
-    for path in paths:
-        with open(path, newline="") as f:
-            rows += list(csv.DictReader(f))
-    keys = ("iou", "p2s_mm", "fscore", "ghost_pct", "seconds")
-    mean = {k: float(np.mean([float(r[k]) for r in rows])) for k in keys}
+        _run([*evaluate, "--ceiling"])
+        paths = {run: [args.out / "eval" / run / "metrics.csv"] for run in ("full", "ceiling")}
+    (rows, mean), (_, ceiling) = (_means(p) for p in paths.values())
     limit = TRAIN_MINUTES_SHAPES if shapes else TRAIN_MINUTES
     if build is not None:
         print(
@@ -115,7 +121,10 @@ def main() -> None:
     )
     for key, op, bound in TARGETS[args.garment]:
         ok = mean[key] >= bound if op == ">=" else mean[key] <= bound
-        print(f"{key}: {mean[key]:.4g} (target {op} {bound:g}) {'met' if ok else 'MISSED'}")
+        verdict = "met" if ok else "MISSED"
+        print(
+            f"{key}: {mean[key]:.4g} (target {op} {bound:g}) {verdict}; the scans meshed: {ceiling[key]:.4g}"
+        )
 
 
 if __name__ == "__main__":

@@ -4,9 +4,10 @@
 
 Runs ``ngif-eval`` (the served mesher, 256³) on the held-out motions of every ``test`` shape
 (inside the training range) and ``beyond`` shape (±3σ) of the set's ``shapes.json``, into
-OUT/NAME/ (its log in OUT/NAME/ngif-eval.log; a shape already scored there is kept), then prints
-the per-shape figures and a table per role: Point2Surface, IoU, F@1cm and ghost area
-(docs/metrics.md), and beyond ÷ inside.
+OUT/NAME/ (its log in OUT/NAME/ngif-eval.log; a shape already scored there is kept), with the
+ceiling (`ngif-eval --ceiling`: the scans' own signed distance meshed the same way, the best any
+model can score), then prints the per-shape figures and a table per role: Point2Surface, IoU,
+F@1cm and ghost area (docs/metrics.md), the ceiling's, and beyond ÷ inside.
 """
 
 import argparse
@@ -27,18 +28,24 @@ PAPER = {
 COLUMNS = ("p2s_mm", "iou", "fscore", "ghost_pct")
 
 
-def _score(data: Path, checkpoint: Path, out: Path, every: int) -> list[dict[str, float]]:
-    metrics = out / "shapes" / "metrics.csv"
-    if not metrics.exists():
+RUNS = ("shapes", "ceiling")  # the model's folder in OUT/NAME/, and the ceiling's
+
+
+def _score(data: Path, checkpoint: Path, out: Path, every: int) -> dict[str, list[dict[str, float]]]:
+    metrics = {run: out / run / "metrics.csv" for run in RUNS}
+    if not all(path.exists() for path in metrics.values()):
         command = [sys.executable, "-m", "ngif_train.evaluation.cli", "--data", str(data), "--out", str(out)]
-        options = ["--model", f"shapes={checkpoint}", "--every", str(every), "--render", "1", "--no-progress"]
+        options = ["--model", f"shapes={checkpoint}", "--ceiling", "--every", str(every), "--render", "1"]
         out.mkdir(parents=True, exist_ok=True)
         log = out / "ngif-eval.log"  # its own tables: OUT/NAME/results.md
         with log.open("w") as f:
-            if subprocess.run([*command, *options], stdout=f).returncode:
+            if subprocess.run([*command, *options, "--no-progress"], stdout=f).returncode:
                 sys.exit(f"eval_shapes: ngif-eval failed on {data} (its error above; output in {log})")
-    with metrics.open() as f:
-        return [{k: float(row[k]) for k in COLUMNS} for row in csv.DictReader(f)]
+    scores = {}
+    for run, path in metrics.items():
+        with path.open() as f:
+            scores[run] = [{k: float(row[k]) for k in COLUMNS} for row in csv.DictReader(f)]
+    return scores
 
 
 def _mean(rows: list[dict[str, float]]) -> dict[str, float]:
@@ -62,16 +69,21 @@ def main() -> None:
         sys.exit(f"eval_shapes: {args.shape_set} has no test or beyond shapes")
     head = "| shapes | frames | P2S mm | IoU | F@1cm % | ghost % |\n|---|---:|---:|---:|---:|---:|"
     rows: dict[str, list[dict[str, float]]] = {"test": [], "beyond": []}
+    ceiling: dict[str, list[dict[str, float]]] = {"test": [], "beyond": []}
     print(head)
     for shape in shapes:
         scored = _score(args.shape_set / shape.name, args.checkpoint, args.out / shape.name, args.every)
-        rows[shape.role] += scored
-        print(_line(f"{shape.name} ({shape.role})", _mean(scored), len(scored)), flush=True)
+        rows[shape.role] += scored["shapes"]
+        ceiling[shape.role] += scored["ceiling"]
+        label = f"{shape.name} ({shape.role})"
+        print(_line(label, _mean(scored["shapes"]), len(scored["shapes"])), flush=True)
+        print(_line(f"{label}, ceiling", _mean(scored["ceiling"]), len(scored["ceiling"])), flush=True)
     print(f"\n{head}")
     means = {role: _mean(r) for role, r in rows.items() if r}
     for role, label in (("test", "inside the range"), ("beyond", "beyond it (±3σ)")):
         if role in means:
             print(_line(label, means[role], len(rows[role])))
+            print(_line(f"{label}: ceiling (the scans meshed)", _mean(ceiling[role]), len(ceiling[role])))
     if len(means) == 2:
         print(
             f"\nbeyond ÷ inside, P2S: {means['beyond']['p2s_mm'] / means['test']['p2s_mm']:.2f} (goal ≤ 1.5)"

@@ -11,7 +11,7 @@ from smoke_run import smoke_config
 from ngif_train.data.layout import SubjectDir, read_mesh
 from ngif_train.evaluation.cli import main
 from ngif_train.evaluation.evaluate import EvalSettings
-from ngif_train.evaluation.metrics import evaluate_meshes
+from ngif_train.evaluation.metrics import evaluate_meshes, point_to_mesh_distance
 from ngif_train.training.ablations import ABLATIONS, ablation_config, variant
 from ngif_train.training.config import RunConfig
 from ngif_train.training.trainer import open_run
@@ -112,3 +112,28 @@ def test_poses_file_meshing(tiny_subject: Path, trained, tmp_path: Path) -> None
     ]
     assert main([*args, "--resolution", "32", "--no-progress"]) == 0
     assert sorted(p.name for p in (out / "full" / "poses").iterdir()) == ["moves_0000.ply", "moves_0001.ply"]
+
+
+def test_ceiling_meshes_the_scan_itself(tiny_subject: Path, trained, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "eval"
+    args = ["--data", str(tiny_subject), "--out", str(out), "--resolution", "48", "--render", "0"]
+    assert main([*args, "--no-progress", "--model", str(trained["full"]), "--ceiling"]) == 0
+    report = (out / "results.md").read_text()
+    assert "## ceiling: the scan meshed at 48³" in report
+    scores = {}
+    for name in ("full", "ceiling"):
+        with open(out / name / "metrics.csv", newline="") as f:
+            scores[name] = list(csv.DictReader(f))
+    for model, ceiling in zip(scores["full"], scores["ceiling"], strict=True):
+        assert float(ceiling["p2s_mm"]) < float(model["p2s_mm"])
+        frame = ceiling["frame"]
+        mesh = read_mesh(out / "ceiling" / "meshes" / f"{frame}.ply")
+        gap = point_to_mesh_distance(mesh.vertices, SubjectDir(tiny_subject).read_scan(frame))
+        voxel = float(np.ptp(mesh.vertices, axis=0).max()) / 48
+        # marching cubes on the exact distance: on the scan, but for corners and parts thinner than a cell
+        assert gap.mean() < 0.05 * voxel and gap.max() < 0.75 * voxel, (frame, gap.mean() / voxel)
+    poses = tmp_path / "moves.npz"
+    np.savez(poses, poses=np.zeros((1, 72)), trans=np.zeros((1, 3)))
+    capsys.readouterr()
+    assert main([*args, "--model", str(trained["full"]), "--ceiling", "--poses", str(poses)]) != 0
+    assert "does not go with --poses" in capsys.readouterr().err

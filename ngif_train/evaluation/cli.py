@@ -4,7 +4,8 @@ For every frame of the held-out motions (`--part ood`: the out-of-distribution o
 `--frames`), each model's mesh at `--resolution` is scored against the scan (docs/metrics.md).
 Writes OUT/NAME/meshes/*.ply, OUT/NAME/metrics.csv, OUT/results.md (a table per model, per motion
 and overall, then a comparison) and OUT/renders/*.png (ground truth beside each model).
-`--poses FILE` meshes a pose file instead.
+`--ceiling` adds OUT/ceiling/: each scan's own signed distance meshed the same way in the first
+model's box, the best any model can score at that resolution. `--poses FILE` meshes a pose file instead.
 """
 
 import argparse
@@ -25,6 +26,8 @@ from ngif_train.evaluation.table import metrics_table
 from ngif_train.model.checkpoint import Checkpoint, load_checkpoint
 from ngif_train.training.ablations import LABELS, variant
 from ngif_train.viz.render import render_views
+
+CEILING = "ceiling"  # the row and folder of --ceiling
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -52,6 +55,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", nargs="+", metavar="ID", help="frame ids to evaluate instead of --part")
     p.add_argument("--every", type=int, default=1, help="evaluate every k-th frame (default 1: all)")
     p.add_argument("--render", type=int, default=4, help="frames to render as PNG comparisons (default 4)")
+    p.add_argument(
+        "--ceiling",
+        action="store_true",
+        help="also score the scans' own signed distance meshed the same way (the best possible)",
+    )
     p.add_argument("--fscore-threshold", type=float, default=0.01, help="F-score distance (m, default 0.01)")
     p.add_argument("--poses", type=Path, metavar="FILE.npz", help="mesh the poses of this file (no metrics)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads (default 2)")
@@ -65,13 +73,15 @@ def _models(specs: list[str]) -> dict[str, Checkpoint]:
         name, _, path = spec.rpartition("=")
         checkpoint = load_checkpoint(Path(path))
         name = name or variant(checkpoint.model.config)
-        if name in models:
+        if name in models or name == CEILING:
             raise UsageError(f"two models named {name!r}: name them NAME=CKPT")
         models[name] = checkpoint
     return models
 
 
-def _label(name: str) -> str:
+def _label(name: str, resolution: int) -> str:
+    if name == CEILING:
+        return f"ceiling: the scan meshed at {resolution}³"
     return LABELS.get(name, name)
 
 
@@ -81,9 +91,15 @@ def _report(results: dict[str, list[FrameResult]], settings: EvalSettings) -> st
         "",
     ]
     for name, rows in results.items():
-        lines += [f"## {_label(name)}", "", metrics_table([(r.motion, r.metrics) for r in rows])]
+        lines += [
+            f"## {_label(name, settings.resolution)}",
+            "",
+            metrics_table([(r.motion, r.metrics) for r in rows]),
+        ]
     if len(results) > 1:
-        every = [(_label(name), r.metrics) for name, rows in results.items() for r in rows]
+        every = [
+            (_label(name, settings.resolution), r.metrics) for name, rows in results.items() for r in rows
+        ]
         table = metrics_table(every, group_header="model").splitlines()[
             :-1
         ]  # a mean over models means nothing
@@ -96,11 +112,21 @@ def _evaluate(args: argparse.Namespace, models: dict[str, Checkpoint], settings:
     frames = tuple(args.frames) if args.frames else subject.frames(args.part)[:: max(args.every, 1)]
     if not frames:
         raise UsageError(f"no frames to evaluate in part {args.part!r} of {args.data}")
+    runs = [(name, checkpoint, False) for name, checkpoint in models.items()]
+    if args.ceiling:
+        runs.append((CEILING, next(iter(models.values())), True))
     results: dict[str, list[FrameResult]] = {}
-    for name, checkpoint in models.items():
+    for name, checkpoint, ceiling in runs:
         out = args.out / name
         results[name] = evaluate_frames(
-            checkpoint, subject, frames, settings, out / "meshes", progress=not args.no_progress, desc=name
+            checkpoint,
+            subject,
+            frames,
+            settings,
+            out / "meshes",
+            progress=not args.no_progress,
+            desc=name,
+            ceiling=ceiling,
         )
         atomic_write_text(out / "metrics.csv", results_csv(results[name]))
     report = _report(results, settings)
@@ -116,7 +142,7 @@ def _evaluate(args: argparse.Namespace, models: dict[str, Checkpoint], settings:
         render_views(
             meshes,
             args.out / "renders" / f"{frame_id}.png",
-            titles=["ground truth", *(_label(n) for n in models)],
+            titles=["ground truth", *(_label(n, args.resolution) for n in models)],
         )
 
 
@@ -144,6 +170,8 @@ def _main(argv: list[str] | None) -> int:
         raise UsageError("--resolution must be at least 8")
     settings = EvalSettings(resolution=args.resolution, fscore_threshold=args.fscore_threshold)
     models = _models(args.model)
+    if args.poses and args.ceiling:
+        raise UsageError("--ceiling scores scans: it does not go with --poses")
     if args.poses:
         _mesh_poses(args, models, settings)
     else:

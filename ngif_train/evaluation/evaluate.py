@@ -4,7 +4,8 @@ Meshes come from `reconstruct`, which runs the server's own mesher (`ngif_serve.
 the posed joints' grid at `resolution` cells along its longest side, the narrow band with the
 server's default bounds, marching cubes at level 0) on the torch model; a frame without surface
 scores as an empty mesh. Metrics from `ngif_train.evaluation.metrics`.
-Ablation (a) models (no f_w) take nearest-body weights from the subject's body.
+Ablation (a) models (no f_w) take nearest-body weights from the subject's body. The ceiling
+meshes each scan's own signed distance in the model's box: what a perfect model would score.
 """
 
 from collections.abc import Sequence
@@ -18,7 +19,12 @@ from ngif_serve.engine.atomic import atomic_write_bytes
 from ngif_serve.engine.extraction import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ
 from ngif_train.data.layout import SubjectDir
 from ngif_train.evaluation.metrics import MeshMetrics, evaluate_meshes
-from ngif_train.evaluation.reconstruct import Reconstruction, reconstruct
+from ngif_train.evaluation.reconstruct import (
+    Reconstruction,
+    frame_plan,
+    reconstruct,
+    reconstruct_scan,
+)
 from ngif_train.model.checkpoint import Checkpoint
 from ngif_train.training.nearest_weights import NearestBody
 
@@ -81,18 +87,28 @@ def evaluate_frames(
     mesh_dir: Path | None = None,
     progress: bool = True,
     desc: str = "eval",
+    ceiling: bool = False,
 ) -> list[FrameResult]:
-    """Mesh and score each frame against its ground-truth scan; meshes saved to `mesh_dir` as PLY."""
+    """Mesh and score each frame against its ground-truth scan; meshes saved to `mesh_dir` as PLY.
+    `ceiling`: mesh the scan's own signed distance in the model's box instead of the model."""
     params = subject.read_params()
     results = []
     for frame_id in tqdm(frame_ids, desc=desc, disable=not progress, dynamic_ncols=True):
         i = params.index(frame_id)
-        rec = mesh_frame(checkpoint, subject, params.poses[i], params.betas[i], params.trans[i], settings)
+        pose, betas, transl = params.poses[i], params.betas[i], params.trans[i]
+        scan = subject.read_scan(frame_id)
+        if ceiling:
+            plan = frame_plan(checkpoint.model, checkpoint.info, pose, betas, transl, settings.resolution)
+            rec = reconstruct_scan(
+                scan, plan, lipschitz=settings.lipschitz, fine_lipschitz=settings.fine_lipschitz
+            )
+        else:
+            rec = mesh_frame(checkpoint, subject, pose, betas, transl, settings)
         if mesh_dir is not None:
             atomic_write_bytes(mesh_dir / f"{frame_id}.ply", rec.mesh.export(file_type="ply"))
         metrics = evaluate_meshes(
             rec.mesh,
-            subject.read_scan(frame_id),
+            scan,
             n_surface=settings.n_surface,
             n_volume=settings.n_volume,
             fscore_threshold=settings.fscore_threshold,

@@ -1,5 +1,6 @@
 """A posed mesh from a trained model, made by the server's own mesher (`ngif_serve.engine.pipeline.extract`):
-the grid box from the posed joints, the narrow-band SDF, marching cubes, f_norm's vertex normals.
+the grid box from the posed joints, the narrow-band SDF, marching cubes, f_norm's vertex normals;
+and a scan's own signed distance meshed the same way, the ceiling of every metric at that resolution.
 Only the SDF and normals callables are torch."""
 
 import time
@@ -12,9 +13,10 @@ import torch
 import trimesh
 
 from ngif_serve.engine.extraction import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ, SdfFn
-from ngif_serve.engine.grid import plan_grid
+from ngif_serve.engine.grid import GridPlan, plan_grid
 from ngif_serve.engine.meshing import EmptySurfaceError
-from ngif_serve.engine.pipeline import extract
+from ngif_serve.engine.pipeline import NormalsFn, extract
+from ngif_train.data.sdf import signed_distance
 from ngif_train.model.checkpoint import CheckpointInfo
 from ngif_train.model.neural_gif import NeuralGIF
 
@@ -79,6 +81,39 @@ def posed_joints(model: NeuralGIF, pose: np.ndarray, betas: np.ndarray, transl: 
     return model.skeleton(pose_t[None], betas_t[None], transl_t[None])[0][0].numpy()
 
 
+def frame_plan(
+    model: NeuralGIF,
+    info: CheckpointInfo,
+    pose: np.ndarray,
+    betas: np.ndarray,
+    transl: np.ndarray,
+    resolution: int,
+) -> GridPlan:
+    """The server's grid for one pose: the posed joints' box padded by the model's margin."""
+    return plan_grid(posed_joints(model, pose, betas, transl), info.bounds_margin, resolution)
+
+
+def _extract(
+    plan: GridPlan, sdf: SdfFn, normals: NormalsFn | None, lipschitz: float, fine_lipschitz: float
+) -> Reconstruction:
+    """The server's mesh of `sdf` on `plan`, its SDF queries and time; empty on `EmptySurfaceError`."""
+    start = time.perf_counter()
+    evaluated = 0
+
+    def counted(points: np.ndarray) -> np.ndarray:
+        nonlocal evaluated
+        evaluated += len(points)
+        return sdf(points)
+
+    try:
+        surface = extract(plan, counted, normals, lipschitz, fine_lipschitz)
+        mesh = trimesh.Trimesh(surface.mesh.vertices, surface.mesh.faces, process=False)
+        mesh.vertex_normals = surface.normals
+    except EmptySurfaceError:
+        mesh = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), process=False)
+    return Reconstruction(mesh=mesh, evaluated=evaluated, seconds=time.perf_counter() - start)
+
+
 def reconstruct(
     model: NeuralGIF,
     info: CheckpointInfo,
@@ -94,22 +129,25 @@ def reconstruct(
     """The mesh of one pose at `resolution` cells along the longest side of its box, as the server
     makes it (network normals when the model has f_norm and its own f_w, else the mesh's own vertex
     normals); an empty mesh where the server answers `EmptySurfaceError`."""
-    start = time.perf_counter()
-    plan = plan_grid(posed_joints(model, pose, betas, transl), info.bounds_margin, resolution)
-    model_sdf = sdf_function(model, pose, betas, transl, weights)
-    evaluated = 0
-
-    def sdf(points: np.ndarray) -> np.ndarray:
-        nonlocal evaluated
-        evaluated += len(points)
-        return model_sdf(points)
-
+    plan = frame_plan(model, info, pose, betas, transl, resolution)
     network = model.normal_net is not None and weights is None
     normals = partial(vertex_normals, model, pose=pose, betas=betas, transl=transl) if network else None
-    try:
-        surface = extract(plan, sdf, normals, lipschitz, fine_lipschitz)
-        mesh = trimesh.Trimesh(surface.mesh.vertices, surface.mesh.faces, process=False)
-        mesh.vertex_normals = surface.normals
-    except EmptySurfaceError:
-        mesh = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), process=False)
-    return Reconstruction(mesh=mesh, evaluated=evaluated, seconds=time.perf_counter() - start)
+    return _extract(
+        plan, sdf_function(model, pose, betas, transl, weights), normals, lipschitz, fine_lipschitz
+    )
+
+
+def reconstruct_scan(
+    scan: trimesh.Trimesh,
+    plan: GridPlan,
+    *,
+    lipschitz: float = BAND_LIPSCHITZ,
+    fine_lipschitz: float = FINE_BAND_LIPSCHITZ,
+) -> Reconstruction:
+    """The scan's own signed distance meshed on `plan` exactly as `reconstruct` meshes a model (give
+    it the model's `frame_plan`): the best mesh any model can give there, the metrics' ceiling."""
+
+    def sdf(points: np.ndarray) -> np.ndarray:
+        return signed_distance(points, scan)[0].astype(np.float32)
+
+    return _extract(plan, sdf, None, lipschitz, fine_lipschitz)
