@@ -4,7 +4,7 @@
 
 Runs ``ngif-eval`` (the served mesher, 256³) on the held-out motions of every ``test`` shape
 (inside the training range) and ``beyond`` shape (±3σ) of the set's ``shapes.json``, into
-OUT/NAME/ (its log in OUT/NAME/ngif-eval.log; a shape already scored there is kept), with the
+OUT/NAME/ (its log in OUT/NAME/ngif-eval.log; a shape with both scored there is kept), with the
 ceiling (`ngif-eval --ceiling`: the scans' own signed distance meshed the same way, the best any
 model can score), then prints the per-shape figures and a table per role: Point2Surface, IoU,
 F@1cm and ghost area (docs/metrics.md), the ceiling's, and beyond ÷ inside.
