@@ -137,3 +137,6 @@ def test_ceiling_meshes_the_scan_itself(tiny_subject: Path, trained, tmp_path: P
     capsys.readouterr()
     assert main([*args, "--model", str(trained["full"]), "--ceiling", "--poses", str(poses)]) != 0
     assert "does not go with --poses" in capsys.readouterr().err
+    assert main([*args, "--model", f"ceiling={trained['full']}"]) != 0
+    err = capsys.readouterr().err.strip()
+    assert "is --ceiling's" in err and len(err.splitlines()) == 1

@@ -73,7 +73,9 @@ def _models(specs: list[str]) -> dict[str, Checkpoint]:
         name, _, path = spec.rpartition("=")
         checkpoint = load_checkpoint(Path(path))
         name = name or variant(checkpoint.model.config)
-        if name in models or name == CEILING:
+        if name == CEILING:
+            raise UsageError(f"the name {CEILING!r} is --ceiling's: name the model otherwise (NAME=CKPT)")
+        if name in models:
             raise UsageError(f"two models named {name!r}: name them NAME=CKPT")
         models[name] = checkpoint
     return models
