@@ -125,6 +125,14 @@ def test_graph_is_standard_onnx_only(exported) -> None:
     assert [i.name for i in model.graph.input] == ["points", "pose", "betas", "transl"]
 
 
+def test_each_network_layer_is_one_gemm(exported, trained: Path) -> None:
+    """Every Linear of the networks traces to one Gemm that holds its bias (onnxruntime fuses it with
+    the activation), not to a batched MatMul and a separate Add."""
+    model = onnx.load(str(exported[0]))
+    layers = sum(isinstance(m, torch.nn.Linear) for m in load_checkpoint(trained).model.modules())
+    assert sum(n.op_type == "Gemm" for n in model.graph.node) == layers > 0
+
+
 def test_metadata_round_trips(exported, trained: Path) -> None:
     meta = read_metadata(exported[0])
     ck = load_checkpoint(trained)

@@ -15,10 +15,12 @@ class MLP(torch.nn.Module):
         self.act = torch.nn.LeakyReLU(leaky_slope)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        h = self.act(self.inp(x))
+        # Rows as one (M, C) matrix: ONNX export then writes each layer as one Gemm with its bias,
+        # which onnxruntime fuses with the activation (a batched MatMul keeps separate Adds).
+        h = self.act(self.inp(x.reshape(-1, x.shape[-1])))
         for layer in self.hidden:
             h = h + self.act(layer(h))
-        return self.out(h)
+        return self.out(h).reshape(*x.shape[:-1], -1)
 
     def zero_output(self) -> "MLP":
         """Start at exactly zero output (displacement fields begin as the identity)."""
