@@ -3,7 +3,8 @@
 Prints, in one run: a fixed GEMM yardstick (to compare machines); then per device the SDF graph's
 points/s by chunk size (``--chunk-points``), as served (chunks side by side) and as one
 multi-threaded call; p50/p95 latency of ``POST /animate`` at 128³ and 256³ over the viewer
-presets (p50 also in yardsticks; goal at 256³: ≤ 1.0) with the per-stage breakdown from
+presets (p50 also in yardsticks, each against the yardstick measured just before and after its
+requests; goal at 256³: ≤ 1.0) with the per-stage breakdown from
 ``Server-Timing``; network queries against dense grids; the normal stage's share of a request;
 throughput at client concurrency 1, 2, 4 (``--throughput-requests 0``: none); a table of the
 devices side by side; and last, per viewer preset at 256³, the SDF queries against the fewest
@@ -54,9 +55,12 @@ def percentile(values: list[float], q: float) -> float:
     return float(np.percentile(values, q))
 
 
-def latency(port: int, resolution: int, repeats: int, yardstick: Yardstick) -> float:
-    """Print the latency figures at ``resolution``; return the p50 (s)."""
+def latency(port: int, resolution: int, repeats: int) -> tuple[float, Yardstick]:
+    """Print the latency figures at ``resolution``; return the p50 (s) and the yardstick it is read
+    against: the mean of one measured just before these requests and one just after (a shared
+    machine's load drifts within a run; the two are printed)."""
     names = list(PRESETS)
+    before = measure_yardstick()
     stages: dict[str, list[float]] = {s: [] for s in STAGES}
     by_pose: dict[str, list[float]] = {name: [] for name in names}
     queries: dict[str, tuple[int, int, int]] = {}  # pose → grid, normals, dense tight box
@@ -70,8 +74,14 @@ def latency(port: int, resolution: int, repeats: int, yardstick: Yardstick) -> f
         queries[name] = tuple(
             int(reply.headers[f"x-ngif-queries-{kind}"]) for kind in ("grid", "normals", "dense")
         )
+    after = measure_yardstick()
+    yardstick = Yardstick((before.seconds + after.seconds) / 2)
     total = stages["total"]
     print(f"\n{resolution}³  ({repeats} requests, the viewer presets cycled)")
+    print(
+        f"  yardstick {before.seconds:.2f} s before these requests, {after.seconds:.2f} s after: "
+        f"read against their mean, {yardstick.seconds:.2f} s"
+    )
     p50 = percentile(total, 50)
     print(
         f"  latency  p50 {p50:8.1f} ms   p95 {percentile(total, 95):8.1f} ms   "
@@ -87,7 +97,7 @@ def latency(port: int, resolution: int, repeats: int, yardstick: Yardstick) -> f
             f"    {name:15s} {statistics.median(by_pose[name]):8.1f} ms   {grid:9,} + {normals:7,}"
             f"   {dense / grid:5.1f}× / {cube / grid:5.1f}×"
         )
-    return p50 / 1e3
+    return p50 / 1e3, yardstick
 
 
 def network_rate(model_path: Path, threads: int, device: str, chunks: list[int]) -> dict[int, float]:
@@ -186,11 +196,10 @@ class DeviceRun:
 
     points_per_s: float  # the SDF graph as served, at the server's chunk size
     p50_s: dict[int, float]  # resolution → p50 latency of POST /animate
+    yardsticks: dict[int, Yardstick]  # resolution → the yardstick measured around its requests
 
 
-def run_device(
-    device: str, model: Path, server_args: list[str], args: argparse.Namespace, yardstick: Yardstick
-) -> DeviceRun:
+def run_device(device: str, model: Path, server_args: list[str], args: argparse.Namespace) -> DeviceRun:
     """Every figure of one device: network rate, latency at 128³ and 256³, throughput."""
     print(f"\n=== --device {device}")
     chunk = int(args.chunk_points or Settings().chunk_points)
@@ -204,21 +213,23 @@ def run_device(
                 f"server: --max-inflight {args.max_inflight}"
                 + (f" --threads {args.threads}" if args.threads else "")
             )
-            p50 = {r: latency(srv.port, r, args.repeats, yardstick) for r in RESOLUTIONS}
+            measured = {r: latency(srv.port, r, args.repeats) for r in RESOLUTIONS}
             throughput(srv.port, args.throughput_resolution, args.throughput_requests)
         finally:
             srv.stop()
-    return DeviceRun(rates[chunk], p50)
+    return DeviceRun(
+        rates[chunk], {r: m[0] for r, m in measured.items()}, {r: m[1] for r, m in measured.items()}
+    )
 
 
 def summary(runs: dict[str, DeviceRun], yardstick: Yardstick) -> None:
-    """The devices side by side, with the p50s in yardsticks."""
+    """The devices side by side, with the p50s in yardsticks (each against its own block's)."""
     print(f"\ndevices side by side ({yardstick})")
     head = "".join(f"   p50 {r}³ (ms, ×yd)" for r in RESOLUTIONS)
     print(f"  {'device':10s} {'SDF pts/s':>12s}{head}")
     for device, run in runs.items():
         cells = "".join(
-            f"   {run.p50_s[r] * 1e3:8.0f} {yardstick.ratio(run.p50_s[r]):6.2f}" for r in RESOLUTIONS
+            f"   {run.p50_s[r] * 1e3:8.0f} {run.yardsticks[r].ratio(run.p50_s[r]):6.2f}" for r in RESOLUTIONS
         )
         print(f"  {device:10s} {run.points_per_s:12,.0f}{cells}")
 
@@ -267,7 +278,7 @@ def main() -> None:
             server_args += ["--chunk-points", args.chunk_points]
         if args.fine_band_lipschitz:
             server_args += ["--fine-band-lipschitz", args.fine_band_lipschitz]
-        runs = {device: run_device(device, model, server_args, args, yardstick) for device in args.devices}
+        runs = {device: run_device(device, model, server_args, args) for device in args.devices}
         minimum_queries(model, args.devices[0], 256, args.dense)
     summary(runs, yardstick)
 

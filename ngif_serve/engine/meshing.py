@@ -52,12 +52,17 @@ def mesh_vertex_normals(mesh: Mesh) -> np.ndarray:
     )
 
 
+def unusable_rows(normals: np.ndarray) -> np.ndarray:
+    """[V] bool: rows of ``normals`` that are non-finite or too short to normalise."""
+    norm = np.linalg.norm(np.asarray(normals, dtype=np.float64), axis=1)
+    return ~np.isfinite(norm) | (norm < 1e-8)
+
+
 def unit_normals(candidate: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """Normalise ``candidate`` rows; rows that are non-finite or near zero take ``fallback``, then +y."""
     out = np.asarray(candidate, dtype=np.float64)
     for replacement in (fallback, np.array([0.0, 1.0, 0.0])):
-        norm = np.linalg.norm(out, axis=1, keepdims=True)
-        bad = ~np.isfinite(norm[:, 0]) | (norm[:, 0] < 1e-8)
+        bad = unusable_rows(out)
         out = np.where(bad[:, None], np.broadcast_to(replacement, out.shape), out)
     norm = np.linalg.norm(out, axis=1, keepdims=True)
     return (out / norm).astype(np.float32)

@@ -18,7 +18,14 @@ from ngif_serve.engine.cavities import fill_cavities
 from ngif_serve.engine.extraction import BAND_LIPSCHITZ, FINE_BAND_LIPSCHITZ, SdfFn, sample_sdf
 from ngif_serve.engine.glb import encode_glb
 from ngif_serve.engine.grid import GridPlan, plan_grid
-from ngif_serve.engine.meshing import Mesh, MeshTooLargeError, extract_mesh, mesh_vertex_normals, unit_normals
+from ngif_serve.engine.meshing import (
+    Mesh,
+    MeshTooLargeError,
+    extract_mesh,
+    mesh_vertex_normals,
+    unit_normals,
+    unusable_rows,
+)
 from ngif_serve.engine.runtime import Body, ModelRuntime
 from ngif_serve.engine.timing import Deadline, StageTimer
 
@@ -64,8 +71,9 @@ def extract(
         raise MeshTooLargeError(f"{len(mesh.faces)} faces, over this server's cap of {max_faces}")
     check()
     with timer.stage("normals"):
-        fallback = mesh_vertex_normals(mesh)
-        raw = fallback if normals is None else normals(mesh.vertices)
+        raw = mesh_vertex_normals(mesh) if normals is None else normals(mesh.vertices)
+        # the mesh's own normals only where some network normal is unusable (rare)
+        fallback = mesh_vertex_normals(mesh) if normals is not None and unusable_rows(raw).any() else raw
         unit = unit_normals(raw, fallback)
     return Surface(mesh, unit, field.queries)
 

@@ -17,7 +17,7 @@ import numpy as np
 import onnx
 
 from ngif_serve.engine.backends import open_graph
-from ngif_serve.engine.graph_cut import prune_to_outputs
+from ngif_serve.engine.graph_cut import prune_to_outputs, split_per_point
 from ngif_serve.engine.model_file import ModelError, ModelInfo, check_reference, read_model
 
 
@@ -39,16 +39,34 @@ def _float32(values: list[float]) -> np.ndarray:
 
 
 class GraphSession:
-    """One graph on ``backend`` (``open_graph``'s arguments); feeds only the inputs the graph still has."""
+    """One graph on ``backend`` (``open_graph``'s arguments), split at load into its pose stage and
+    its point stage (``split_per_point``; a graph without points, e.g. the joints, is not split):
+    ``bind`` runs the pose stage once for a body, ``run_bound`` the point stage for each chunk of
+    points; each feeds only the inputs its graph has."""
 
     def __init__(
         self, model: onnx.ModelProto, backend: str = "cpu", workers: int = 1, call_threads: int = 1
     ) -> None:
-        self.graph = open_graph(model, backend, workers, call_threads)
+        pose, point = (None, model)
+        if "points" in {i.name for i in model.graph.input}:
+            pose, point = split_per_point(model)
+        has_pose_stage = pose is not None and len(pose.graph.output) > 0
+        self.pose_graph = open_graph(pose, backend, 1, call_threads) if has_pose_stage else None
+        self.graph = open_graph(point, backend, workers, call_threads)
+
+    def bind(self, body: Body) -> dict[str, np.ndarray]:
+        """The point stage's inputs for ``body``: its own and the pose stage's outputs."""
+        feed = {"pose": body.pose, "betas": body.betas, "transl": body.transl}
+        if self.pose_graph is not None:
+            feed |= self.pose_graph.run({k: v for k, v in feed.items() if k in self.pose_graph.inputs})
+        return {k: v for k, v in feed.items() if k in self.graph.inputs}
+
+    def run_bound(self, bound: dict[str, np.ndarray], points: np.ndarray) -> dict[str, np.ndarray]:
+        """The outputs at ``points`` for the body ``bound`` came from."""
+        return self.graph.run({**bound, "points": points} if "points" in self.graph.inputs else bound)
 
     def run(self, body: Body, points: np.ndarray) -> dict[str, np.ndarray]:
-        feed = {"points": points, "pose": body.pose, "betas": body.betas, "transl": body.transl}
-        return self.graph.run({k: v for k, v in feed.items() if k in self.graph.inputs})
+        return self.run_bound(self.bind(body), points)
 
 
 MIN_SPLIT = 512  # points: smaller chunks cost more in the hand-over to a worker than they save
@@ -104,11 +122,12 @@ class ModelRuntime:
         ``MIN_SPLIT`` points at least) and return output ``name``; the first failing chunk's error
         is raised and the chunks not yet begun are cancelled. One chunk runs on the caller's thread."""
         size = min(self.chunk_points, max(-(-len(points) // self.threads), MIN_SPLIT))
+        bound = session.bind(body)
 
         def run(start: int) -> np.ndarray:
             check()
             chunk = np.ascontiguousarray(points[start : start + size])
-            out = session.run(body, chunk)[name]
+            out = session.run_bound(bound, chunk)[name]
             self.count(name, len(chunk))
             return out
 

@@ -1,4 +1,5 @@
-"""The SDF-only and joints-only graphs cut from the one .onnx file."""
+"""The SDF-only and joints-only graphs cut from the one .onnx file, and the split of a graph into
+the work of a pose and the work of each chunk of points."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 from fake_model import build_fake_model, write_fake_model
 from serve_helpers import without_metadata
 
-from ngif_serve.engine.graph_cut import prune_to_outputs
+from ngif_serve.engine.graph_cut import prune_to_outputs, split_per_point
 from ngif_serve.engine.model_file import ModelError, read_model
 
 FEED = {
@@ -47,6 +48,40 @@ def test_joints_graph_needs_no_points() -> None:
     joints_only = prune_to_outputs(build_fake_model(), ["joints"])
     assert {i.name for i in joints_only.graph.input} == {"pose", "betas", "transl"}
     assert session(joints_only).run(["joints"], FEED)[0].shape == (24, 3)
+
+
+BUNDLED = Path(__file__).parents[2] / "ngif_serve" / "models"
+
+
+def reads(node: onnx.NodeProto) -> set[str]:
+    return {name for name in node.input if name}
+
+
+@pytest.mark.parametrize("source", ["fake", "tight", "default"])
+@pytest.mark.parametrize("output", ["sdf", "normals"])
+def test_the_pose_and_point_stages_give_the_whole_graphs_outputs(source: str, output: str) -> None:
+    full = build_fake_model() if source == "fake" else onnx.load(str(BUNDLED / f"{source}.onnx"))
+    whole = prune_to_outputs(full, [output])
+    pose, point = split_per_point(whole)
+    assert pose.graph.node and {i.name for i in pose.graph.input} <= set(FEED)
+    # the pose stage never reads the points; each node of the point stage reads them (directly or
+    # through another) or constants only: nothing that depends on the pose alone is left there
+    assert all("points" not in reads(n) for n in pose.graph.node)
+    per_point, constant = {"points"}, {t.name for t in point.graph.initializer}
+    for node in point.graph.node:
+        if reads(node) & per_point:
+            per_point |= set(node.output)
+        else:
+            assert reads(node) <= constant, node.name
+            constant |= set(node.output)
+    pts = np.random.default_rng(0).uniform(-1, 1, (700, 3)).astype(np.float32)
+    body = {**FEED, "transl": np.array([0.2, -0.1, 0.3], np.float32)}
+    pose_run = session(pose)
+    bound = dict(zip([o.name for o in pose.graph.output], pose_run.run(None, body), strict=True))
+    feed = {**body, **bound, "points": pts}
+    got = session(point).run([output], {i.name: feed[i.name] for i in point.graph.input})[0]
+    want = session(whole).run([output], {i.name: feed[i.name] for i in whole.graph.input})[0]
+    np.testing.assert_array_equal(got, want)
 
 
 def test_unknown_output_is_an_error() -> None:

@@ -46,6 +46,18 @@ def test_chunks_come_back_in_order(runtime: ModelRuntime, fake_model: Path) -> N
     )
 
 
+def test_the_pose_stage_runs_once_per_call_not_per_chunk(
+    runtime: ModelRuntime, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    for session, call in ((runtime.sdf_graph, runtime.sdf), (runtime.normals_graph, runtime.normals)):
+        assert session is not None and session.pose_graph is not None
+        stage, runs = session.pose_graph, []
+        run = stage.run
+        monkeypatch.setattr(stage, "run", lambda feeds, run=run, runs=runs: runs.append(1) or run(feeds))
+        call(BODY, points(7 * MIN_SPLIT), lambda: None)  # 7 chunks
+        assert len(runs) == 1
+
+
 def test_a_small_set_runs_on_the_callers_thread(runtime: ModelRuntime) -> None:
     threads: list[str] = []
     runtime.sdf(BODY, points(MIN_SPLIT), lambda: threads.append(threading.current_thread().name))
