@@ -64,16 +64,25 @@ class _Sampler:
         self.queries_per_level.append(0)
 
     def corners(self, cells: np.ndarray, stride: int, evaluate: bool = True) -> np.ndarray:
-        """The 8 corner values [M,8] of cells [M,3] (in stride units), evaluating missing nodes."""
-        lin = ((cells * stride) @ self.steps)[:, None] + (CORNERS * stride) @ self.steps
-        lin = lin.reshape(-1)
+        """The 8 corner values [8,M] of cells [M,3] (in stride units), evaluating missing nodes.
+        Corner-major: each per-cell reduction over the corners runs on 8 contiguous rows (many
+        times faster in numpy than along the short last axis of [M,8])."""
+        base = _linear(cells * stride, self.steps)
+        lin = ((CORNERS * stride) @ self.steps)[:, None] + base[None, :]
         if evaluate:
-            todo = _distinct(lin[np.isnan(self.flat[lin])], self.scratch)
+            flat = lin.reshape(-1)
+            todo = _distinct(flat[np.isnan(self.flat[flat])], self.scratch)
             if todo.size:
                 index = np.stack(np.unravel_index(todo, self.plan.node_shape), axis=-1)
                 self.flat[todo] = self.sdf(self.plan.points(index))
             self.queries_per_level[-1] += int(todo.size)
-        return self.flat[lin].reshape(-1, 8)
+        return self.flat[lin]
+
+
+def _linear(index: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """Linear node indices of integer indices [M,3] (``index @ steps``, without numpy's slow integer
+    matrix product)."""
+    return index[:, 0] * steps[0] + index[:, 1] * steps[1] + index[:, 2] * steps[2]
 
 
 def _distinct(lin: np.ndarray, scratch: np.ndarray) -> np.ndarray:
@@ -85,8 +94,8 @@ def _distinct(lin: np.ndarray, scratch: np.ndarray) -> np.ndarray:
 
 
 def _needs_refinement(corners: np.ndarray, half_band: float) -> np.ndarray:
-    crosses = (corners.min(axis=1) <= 0) & (corners.max(axis=1) >= 0)
-    return crosses | (np.abs(corners).min(axis=1) < half_band)
+    crosses = (corners.min(axis=0) <= 0) & (corners.max(axis=0) >= 0)
+    return crosses | (np.abs(corners).min(axis=0) < half_band)
 
 
 def _child_reach() -> np.ndarray:
@@ -121,11 +130,12 @@ EDGES = np.array([(a, b) for a in range(8) for b in range(a) if np.abs(CORNERS[a
 
 def _slope(corners: np.ndarray, edge: float) -> np.ndarray:
     """[M]: steepest finite difference of the field along the 12 edges (length ``edge``) of each cell."""
-    return np.abs(corners[:, EDGES[:, 0]] - corners[:, EDGES[:, 1]]).max(axis=1) / edge
+    return np.abs(corners[EDGES[:, 0]] - corners[EDGES[:, 1]]).max(axis=0) / edge
 
 
 def _close_surface(sampler: _Sampler, cells: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """Grow finest-level ``cells`` until every face with a sign change has both its cells.
+    """Grow finest-level ``cells`` (corner values [8,M]) until every face with a sign change has
+    both its cells.
 
     Marching-cubes surfaces are connected across shared faces, so this adds every crossing cell
     of each surface component that already has a cell in the set, whatever the field's gradient.
@@ -138,8 +148,8 @@ def _close_surface(sampler: _Sampler, cells: np.ndarray, corners: np.ndarray) ->
     while len(cells):
         grown = []
         for axis, step, face in FACES:
-            values = corners[:, face]
-            beyond = cells[(values.min(axis=1) <= 0) & (values.max(axis=1) >= 0)]
+            values = corners[face]
+            beyond = cells[(values.min(axis=0) <= 0) & (values.max(axis=0) >= 0)]
             beyond[:, axis] += step
             grown.append(beyond[(beyond[:, axis] >= 0) & (beyond[:, axis] < shape[axis])])
         lin = np.ravel_multi_index(np.concatenate(grown).T, shape)
@@ -172,25 +182,30 @@ def sample_sdf(
     while stride > 1:
         stride //= 2
         sampler.begin_level()
-        children = (2 * cells[:, None, :] + CORNERS[None]).reshape(-1, 3)
+        children = 2 * cells[None, :, :] + CORNERS[:, None, :]  # [o, M, 3]: octant-major, as corners
         bound = np.full(len(cells), lipschitz)  # per parent
         if stride == 1 and fine_lipschitz is not None:
             steep = _slope(corners, 2 * plan.voxel) > steep_slope
             bound = np.where(steep, max(lipschitz, fine_lipschitz), fine_lipschitz)
-        keep = np.ones((len(cells), 8), dtype=bool)  # [M, o]; a bound of 0 culls nothing
+        keep = np.ones((8, len(cells)), dtype=bool)  # [o, M]; a bound of 0 culls nothing
+        distance = np.abs(corners)
         for value in np.unique(bound[bound > 0]):  # at most two distinct bounds
             # Octant o of a parent can hold surface only if every parent corner c is within
             # L · (farthest distance from c to the octant) of it. (float32 one ulp up: never tighter)
             reach = np.nextafter((value * stride * plan.voxel * CHILD_REACH).astype(np.float32), np.inf)
             parents = bound == value
-            keep[parents] = (np.abs(corners[parents])[:, None, :] <= reach).all(axis=-1)
-        children = children[keep.reshape(-1)]
+            near = distance[:, parents]
+            held = np.ones((8, len(near[0])), dtype=bool)
+            for c in range(8):
+                held &= near[c][None, :] <= reach[:, c, None]
+            keep[:, parents] = held
+        children = children[keep]
         corners = sampler.corners(children, stride)
         if stride == 1:
             cells = _close_surface(sampler, children, corners) if close else children
         else:
             refine = _needs_refinement(corners, lipschitz * _diag(plan, stride) / 2)
-            cells, corners = children[refine], corners[refine]
+            cells, corners = children[refine], corners[:, refine]
     mask = np.zeros(plan.node_shape, dtype=bool)
     mask[tuple((cells + 1).T)] = True
     return SampledField(sampler.values, mask, sampler.queries_per_level)
