@@ -1,13 +1,15 @@
-"""Before / after, side by side: ``POST /animate`` on a server run from another source tree (e.g. a
-``git worktree`` of the previous commit, with its own bundled models) and on this tree's server,
+"""Before / after, side by side: ``POST /animate`` on a 'before' server and on an 'after' one,
 requests alternated (the order flips every round) so both see the same load on a shared machine.
+The before server runs from another source tree (e.g. a ``git worktree`` of the previous commit,
+with its own bundled models), or from this one with another model file (``--before-model``).
 
 Prints per resolution the GEMM yardstick measured before and after the requests, each server's
 p50 / p95 and normal-stage share, and after ÷ before: the median of the paired ratios (same
 preset, back to back) and the ratio of the p50s.
 
     git worktree add /tmp/before HEAD~2
-    python bench/bench_serve_ab.py /tmp/before --model tight
+    python bench/bench_serve_ab.py --before-tree /tmp/before --model tight
+    python bench/bench_serve_ab.py --model tight --before-model runs/x/model.onnx  # two graphs
 """
 
 from __future__ import annotations
@@ -84,23 +86,27 @@ def compare(servers: dict[str, ServerProcess], resolution: int, rounds: int) -> 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("before", type=Path, help="source tree of the 'before' server (with its own models)")
+    p.add_argument("--before-tree", type=Path, help="source tree of the 'before' server (default: this one)")
     p.add_argument("--model", default="default", help="bundled model name in both trees (default: default)")
+    p.add_argument("--before-model", type=Path, help="the before server's model file (default: --model's)")
+    p.add_argument("--after-model", type=Path, help="the after server's model file (default: --model's)")
     p.add_argument("--resolutions", type=int, nargs="+", default=[128, 256])
     p.add_argument("--rounds", type=int, default=4, help="rounds over the viewer presets per resolution")
     args = p.parse_args()
-    model = f"ngif_serve/models/{args.model}.onnx"
+    bundled = f"ngif_serve/models/{args.model}.onnx"
+    before = str(args.before_model.resolve()) if args.before_model else bundled
+    after = str(args.after_model.resolve()) if args.after_model else bundled
     with tempfile.TemporaryDirectory() as tmp:
         site = Path(tmp) / "site"
         site.mkdir()
         (site / "sitecustomize.py").write_text(SITECUSTOMIZE)
-        tree = args.before.resolve()
+        tree = args.before_tree.resolve() if args.before_tree else REPO
         with environment(PYTHONPATH=f"{site}{os.pathsep}{tree}"):
-            old = ServerProcess(Path(tmp), "--model", model, cwd=tree)
+            old = ServerProcess(Path(tmp), "--model", before, cwd=tree)
         servers = {"before": old}
         try:
-            servers["after"] = ServerProcess(Path(tmp), "--model", model)
-            print(f"model {args.model}: before = {tree}, after = {REPO}")
+            servers["after"] = ServerProcess(Path(tmp), "--model", after)
+            print(f"before: {before} served from {tree}; after: {after} served from {REPO}")
             for resolution in args.resolutions:
                 compare(servers, resolution, args.rounds)
         finally:
