@@ -90,7 +90,7 @@ def split_per_point(
         else:  # constants only: to both (pruning drops them where unused)
             point_nodes.append(node)
             pose_nodes.append(node)
-    reads = set().union(set(), *(_used_names(n) for n in point_nodes)) | {o.name for o in graph.output}
+    reads = set().union(*(_used_names(n) for n in point_nodes)) | {o.name for o in graph.output}
     known = _value_infos(model)
     staged = [
         known[name] for node in pose_nodes for name in node.output if name in reads and name in per_pose
