@@ -1,13 +1,13 @@
 """Render a served model on the viewer's presets beside the ground truth, and score each.
 
-    python scripts/render_presets.py MODEL.onnx GARMENT OUT.png [--resolution 256]
+    python scripts/render_presets.py MODEL.onnx GARMENT OUT.png [--resolution 256] [--coat MM]
     python scripts/render_presets.py MODEL.onnx none OUT.png --presets Walk --betas 0 -2 2 0,2 0,0,3
 
 Meshes each preset (default: T-pose, A-pose, Walk, Wave, Sit) through the server's own pipeline
 for each body shape (``--betas``: comma-separated leading components, the rest 0; default the mean
 shape), builds the synthetic subject's scan of the same pose and shape (GARMENT: dress, tight or
-none) and prints the metrics of docs/metrics.md for each; OUT.png shows truth and model side by
-side, front and side views.
+none; its parts coated ``--coat`` mm, as the model's training scans were) and prints the metrics
+of docs/metrics.md for each; OUT.png shows truth and model side by side, front and side views.
 """
 
 import argparse
@@ -24,7 +24,7 @@ from ngif_serve.engine.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.evaluation.metrics import evaluate_meshes
 from ngif_train.synth.motions import PRESET_NAMES, preset_pose
-from ngif_train.synth.scan import body_parts
+from ngif_train.synth.scan import COAT, body_parts
 from ngif_train.synth.subject import GARMENTS, scan_frame
 from ngif_train.viz.render import render_views
 
@@ -45,6 +45,7 @@ def main() -> None:
     p.add_argument("--resolution", type=int, default=256)
     p.add_argument("--presets", nargs="+", choices=PRESET_NAMES, default=list(PRESET_NAMES))
     p.add_argument("--betas", nargs="+", type=_betas, default=[np.zeros(10)], metavar="B1[,B2,…]")
+    p.add_argument("--coat", type=float, default=1000 * COAT, metavar="MM", help="the scans' coat, mm")
     args = p.parse_args()
     model, info = read_model(args.model)
     runtime = ModelRuntime(model, info, threads=2, chunk_points=16384)
@@ -60,7 +61,7 @@ def main() -> None:
                 runtime, served, "mesh", Deadline(math.inf), StageTimer()
             )
             mesh = trimesh.Trimesh(surface.mesh.vertices, surface.mesh.faces, process=False)
-            truth = scan_frame(body, parts, pose, np.zeros(3), args.garment, seed=0)
+            truth = scan_frame(body, parts, pose, np.zeros(3), args.garment, seed=0, coat=args.coat / 1000)
             m = evaluate_meshes(mesh, truth)
             print(
                 f"{name:7s} {shape:14s} P2S {m.p2s_mm:5.2f} mm  IoU {m.iou:.3f}  F@1cm {m.fscore:5.1f} %  "

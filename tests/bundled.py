@@ -16,3 +16,6 @@ EXPORTS = {
     "tight": default_model_path().with_name("tight.onnx"),
     "none": default_model_path().with_name("shapes.onnx"),
 }
+# the coat (metres, ngif_train.synth.scan) of the scans each bundled model was trained on: the
+# tests scan their truth the same way
+COATS = {"dress": 0.0, "tight": 0.0, "none": 0.0}

@@ -14,7 +14,7 @@ from functools import cache
 import numpy as np
 import pytest
 import trimesh
-from bundled import EXPORTS
+from bundled import COATS, EXPORTS
 from viewer_presets import viewer_presets
 
 from ngif_serve.engine.model_file import read_model
@@ -69,7 +69,7 @@ def test_bundled_model_meshes_the_preset_whole(garment: str, preset: str) -> Non
     mesh = trimesh.Trimesh(served_mesh.vertices, served_mesh.faces, process=False)
     area = np.bincount(component_labels(mesh), weights=mesh.area_faces)
     body, parts = _body()
-    truth = scan_frame(body, parts, pose, np.zeros(3), garment, seed=0)
+    truth = scan_frame(body, parts, pose, np.zeros(3), garment, seed=0, coat=COATS[garment])
     metrics = evaluate_meshes(mesh, truth, n_surface=50_000, n_volume=100_000)
     assert area.max() >= 0.99 * area.sum(), f"floating fragments: largest part {area.max() / area.sum():.3f}"
     assert metrics.ghost_pct <= 1.0, f"ghost surface: {metrics.ghost_pct:.2f} % of the area"

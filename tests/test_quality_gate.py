@@ -10,7 +10,7 @@ import onnxruntime as ort
 import pytest
 import torch
 import trimesh
-from bundled import CHECKPOINTS, EXPORTS
+from bundled import CHECKPOINTS, COATS, EXPORTS
 
 from ngif_export.metadata import file_sha256
 from ngif_serve.engine.contract import CHECKPOINT_KEY
@@ -100,7 +100,9 @@ def test_bundled_model_holds_its_held_out_figures(garment: str, motion: str, fra
     poses, trans = motion_frames(motion, body.skeleton)
     served = Body.of(poses[frame].tolist(), list(info.default_betas), trans[frame].tolist())
     mesh = Meshing(256).surface(runtime, served, "mesh", Deadline(math.inf), StageTimer())[0].mesh
-    truth = scan_frame(body, body_parts(body.faces), poses[frame], trans[frame], garment, seed=0)
+    truth = scan_frame(
+        body, body_parts(body.faces), poses[frame], trans[frame], garment, seed=0, coat=COATS[garment]
+    )
     metrics = evaluate_meshes(
         trimesh.Trimesh(mesh.vertices, mesh.faces, process=False), truth, n_surface=50_000, n_volume=100_000
     )

@@ -10,6 +10,7 @@ import numpy as np
 from ngif_train.cli_errors import run_cli
 from ngif_train.errors import UsageError
 from ngif_train.synth.motions import MOTIONS, OOD_MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS
+from ngif_train.synth.scan import COAT
 from ngif_train.synth.subject import GARMENTS
 
 
@@ -49,6 +50,14 @@ def _parser() -> argparse.ArgumentParser:
             "--betas", type=float, nargs=10, metavar="B", help="body shape (10 values; default zeros)"
         )
         s.add_argument("--seed", type=int, default=0, help="garment seed (fold phase; default 0)")
+        s.add_argument(
+            "--coat",
+            type=float,
+            default=1000 * COAT,
+            metavar="MM",
+            help=f"grow each body part this much before the union, fusing the slits between the "
+            f"mannequin's parts (default {1000 * COAT:g}; 0: the parts as they are)",
+        )
 
     def worker_args(s: argparse.ArgumentParser) -> None:
         s.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
@@ -81,6 +90,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--test-frames", type=int, default=4, help="frames per held-out motion of the test shapes (default 4)"
     )
+    s.add_argument("--coat", type=float, default=1000 * COAT, metavar="MM", help="as for build (default 1.5)")
     worker_args(s)
 
     s = sub.add_parser("render", help="render frames of a subject or mesh files to one PNG (front and side)")
@@ -107,6 +117,7 @@ def _synth(args: argparse.Namespace) -> None:
         raise UsageError("--frames must be at least 1")
     if args.betas and not np.isfinite(args.betas).all():
         raise UsageError("--betas must be finite numbers")
+    _check_coat(args.coat)
     r = synthesize_subject(
         args.out,
         motions=tuple(args.motions) if args.motions else None,
@@ -115,10 +126,16 @@ def _synth(args: argparse.Namespace) -> None:
         betas=np.asarray(args.betas) if args.betas else None,
         poses_file=args.poses,
         seed=args.seed,
+        coat=args.coat / 1000,
         workers=args.workers,
         progress=not args.quiet,
     )
     print(f"synth: {args.out}: {r.frames} frames, {r.written} written, {r.seconds:.1f} s")
+
+
+def _check_coat(mm: float) -> None:
+    if not 0 <= mm <= 10:
+        raise UsageError(f"--coat must be between 0 and 10 mm, got {mm:g}")
 
 
 def _prepare(subject: Path, seed: int, workers: int, quiet: bool) -> None:
@@ -137,12 +154,14 @@ def _build_shapes(args: argparse.Namespace) -> None:
 
     if (args.frames is not None and args.frames < 1) or args.test_frames < 1:
         raise UsageError("--frames and --test-frames must be at least 1")
+    _check_coat(args.coat)
     r = build_shape_set(
         args.out,
         default_shapes(),
         garment=args.garment,
         frames=args.frames,
         test_frames=args.test_frames,
+        coat=args.coat / 1000,
         workers=args.workers,
         progress=not args.quiet,
     )

@@ -21,6 +21,7 @@ from ngif_serve.engine.atomic import atomic_write_text
 from ngif_train.body.smpl_tree import NUM_BETAS
 from ngif_train.errors import DataError
 from ngif_train.synth.motions import TEST_MOTIONS, TRAIN_MOTIONS
+from ngif_train.synth.scan import COAT
 
 FORMAT = "ngif-shape-set"
 MANIFEST = "shapes.json"
@@ -148,12 +149,13 @@ def build_shape_set(
     garment: str,
     frames: int | None = None,
     test_frames: int = 4,
+    coat: float = COAT,
     workers: int = 2,
     progress: bool = True,
 ) -> BuildReport:
-    """Synthesise every shape's subject under `root` (training shapes also prepared), then write the
-    manifest; frames per motion: each motion's own count (or `frames`) to train, `test_frames` held
-    out. A rerun completes what is missing."""
+    """Synthesise every shape's subject under `root` (training shapes also prepared; scans coated
+    `coat` metres), then write the manifest; frames per motion: each motion's own count (or
+    `frames`) to train, `test_frames` held out. A rerun completes what is missing."""
     from ngif_train.data.prepare import prepare_subject
     from ngif_train.data.synthesize import synthesize_subject
 
@@ -169,6 +171,7 @@ def build_shape_set(
             frames_per_motion=frames if train else test_frames,
             garment=garment,
             betas=np.asarray(shape.betas),
+            coat=coat,
             workers=workers,
             progress=progress,
         )

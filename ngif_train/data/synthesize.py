@@ -20,7 +20,7 @@ from ngif_train.data.pose_file import read_pose_file
 from ngif_train.errors import DataError, UsageError
 from ngif_train.parallel import complete_frames
 from ngif_train.synth.motions import MOTIONS, OOD_MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS, motion_frames
-from ngif_train.synth.scan import body_parts
+from ngif_train.synth.scan import COAT, body_parts
 from ngif_train.synth.subject import GARMENTS, scan_frame
 
 
@@ -71,7 +71,7 @@ def frame_params(
 _WORKER: dict = {}
 
 
-def _init_worker(root: str, garment: str, seed: int) -> None:
+def _init_worker(root: str, garment: str, seed: int, coat: float) -> None:
     torch.set_num_threads(1)
     subject = SubjectDir(root)
     body = subject.read_body()
@@ -82,6 +82,7 @@ def _init_worker(root: str, garment: str, seed: int) -> None:
         params=subject.read_params(),
         garment=garment,
         seed=seed,
+        coat=coat,
     )
 
 
@@ -89,13 +90,15 @@ def _synth_one(frame_id: str) -> str:
     w = _WORKER
     i = w["params"].index(frame_id)
     mesh = scan_frame(
-        w["body"], w["parts"], w["params"].poses[i], w["params"].trans[i], w["garment"], w["seed"]
+        w["body"], w["parts"], w["params"].poses[i], w["params"].trans[i], w["garment"], w["seed"], w["coat"]
     )
     w["subject"].write_scan(frame_id, mesh)
     return frame_id
 
 
-def _check_same_subject(subject: SubjectDir, params: SubjectParams, garment: str, seed: int) -> None:
+def _check_same_subject(
+    subject: SubjectDir, params: SubjectParams, garment: str, seed: int, coat: float
+) -> None:
     """Refuse to mix two subjects in one directory: a rerun may only complete the same one, or add
     frames to it (every frame already there kept, with the same pose: a grown motion library)."""
     if not subject.params_path.is_file():
@@ -111,10 +114,11 @@ def _check_same_subject(subject: SubjectDir, params: SubjectParams, garment: str
         and np.allclose(old.betas, params.betas[kept])
         and meta.get("garment", garment) == garment
         and meta.get("seed", seed) == seed
+        and meta.get("coat_mm", 0.0) == round(1000 * coat, 6)
     )
     if not same:
         raise DataError(
-            f"{subject.root}: holds a different subject (other frames, garment or seed); "
+            f"{subject.root}: holds a different subject (other frames, garment, seed or coat); "
             "choose a new --out directory"
         )
 
@@ -129,11 +133,13 @@ def synthesize_subject(
     poses_file: str | Path | None = None,
     share: tuple[int, int] | None = None,
     seed: int = 0,
+    coat: float = COAT,
     workers: int = 2,
     progress: bool = True,
 ) -> SynthReport:
     """Write (or complete) a synthetic subject under `root`; frames already written are kept.
-    `share` = (k, n): only the k-th of n shares of the library motions' frames (`frame_params`)."""
+    `share` = (k, n): only the k-th of n shares of the library motions' frames (`frame_params`);
+    `coat`: metres each body part grows before the union (`ngif_train.synth.scan`)."""
     if garment not in GARMENTS:
         raise UsageError(f"unknown garment {garment!r}; choose from {', '.join(GARMENTS)}")
     start = time.perf_counter()
@@ -152,7 +158,7 @@ def synthesize_subject(
             raise UsageError(f"unknown motion(s) {', '.join(unknown)}; known: {', '.join(MOTIONS)}")
         body = load_mannequin(betas)
         params, split = frame_params(tuple(names), frames_per_motion, body, share)
-    _check_same_subject(subject, params, garment, seed)
+    _check_same_subject(subject, params, garment, seed, coat)
     subject.write_body(body)
     subject.write_params(params)
     subject.write_split(split)
@@ -163,6 +169,7 @@ def synthesize_subject(
             "body": body.name,
             "garment": garment,
             "seed": seed,
+            "coat_mm": round(1000 * coat, 6),
             "source": str(poses_file) if poses_file else "motion library",
             "frames": len(params),
         }
@@ -174,7 +181,7 @@ def synthesize_subject(
         workers=workers,
         desc="synth",
         initializer=_init_worker,
-        initargs=(str(subject.root), garment, seed),
+        initargs=(str(subject.root), garment, seed, coat),
         progress=progress,
     )
     return SynthReport(frames=len(params), written=written, seconds=time.perf_counter() - start)
