@@ -16,10 +16,15 @@ case "$subject" in
 esac
 bin=.venv/bin
 # (a rerun completes the data: the frames already there are kept, those of a grown library added)
+# the coat (ngif-data --coat, mm) of the scans each bundled model was trained on
+case "$subject" in
+  tight) coat=1.5 ;;
+  *) coat=0 ;;
+esac
 if [ "$subject" = shapes ]; then
-  "$bin/ngif-data" build-shapes --out data/shapes --garment none
+  "$bin/ngif-data" build-shapes --out data/shapes --garment none --coat "$coat"
 else
-  "$bin/ngif-data" build --out "data/$subject" --garment "$subject"
+  "$bin/ngif-data" build --out "data/$subject" --garment "$subject" --coat "$coat"
 fi
 config=()  # a model's train_config.json holds what it trains differently from the defaults
 [ -f "models/$name/train_config.json" ] && config=(--config "models/$name/train_config.json")

@@ -4,6 +4,7 @@ the multi-shape model, unclothed; its default body is its training shapes' mean)
 from pathlib import Path
 
 from ngif_serve.api.settings import default_model_path
+from ngif_train.synth.scan import COAT
 
 REPO = Path(__file__).resolve().parents[1]
 CHECKPOINTS = {
@@ -18,4 +19,4 @@ EXPORTS = {
 }
 # the coat (metres, ngif_train.synth.scan) of the scans each bundled model was trained on: the
 # tests scan their truth the same way
-COATS = {"dress": 0.0, "tight": 0.0, "none": 0.0}
+COATS = {"dress": 0.0, "tight": COAT, "none": 0.0}
