@@ -8,19 +8,15 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 subject=${1:?usage: train_bundled.sh dress|tight|shapes}
+# name, and the coat (ngif-data --coat, mm) of the scans each bundled model was trained on
 case "$subject" in
-  dress) name=default ;;
-  tight) name=tight ;;
-  shapes) name=shapes ;;
+  dress) name=default coat=0 ;;
+  tight) name=tight coat=1.5 ;;
+  shapes) name=shapes coat=0 ;;
   *) echo "train_bundled.sh: error: unknown model '$subject' (dress, tight or shapes)" >&2; exit 2 ;;
 esac
 bin=.venv/bin
 # (a rerun completes the data: the frames already there are kept, those of a grown library added)
-# the coat (ngif-data --coat, mm) of the scans each bundled model was trained on
-case "$subject" in
-  tight) coat=1.5 ;;
-  *) coat=0 ;;
-esac
 if [ "$subject" = shapes ]; then
   "$bin/ngif-data" build-shapes --out data/shapes --garment none --coat "$coat"
 else

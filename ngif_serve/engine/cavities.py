@@ -31,6 +31,19 @@ def face_components(faces: np.ndarray, vertex_count: int) -> np.ndarray:
     return labels[faces[:, 0]]
 
 
+def shell_volumes(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """6 × the signed volume of each shell (``labels``: ``face_components``): negative for a shell
+    whose faces face inwards, a void."""
+    x, y, z = ((vertices[:, k] - vertices[:, k].mean())[faces] for k in range(3))
+    # 6 × the signed volume of the tetrahedron each face spans with the centroid (triple product)
+    tetra = (
+        x[:, 0] * (y[:, 1] * z[:, 2] - z[:, 1] * y[:, 2])
+        + y[:, 0] * (z[:, 1] * x[:, 2] - x[:, 1] * z[:, 2])
+        + z[:, 0] * (x[:, 1] * y[:, 2] - y[:, 1] * x[:, 2])
+    )
+    return np.bincount(labels, weights=tetra, minlength=int(labels.max()) + 1)
+
+
 def fill_cavities(mesh: Mesh, plan: GridPlan) -> Mesh:
     """``mesh`` without its interior cavities (the same object when it has none)."""
     labels = face_components(mesh.faces, len(mesh.vertices))
@@ -38,14 +51,7 @@ def fill_cavities(mesh: Mesh, plan: GridPlan) -> Mesh:
     if count == 1:
         return mesh
     vertices = mesh.vertices.astype(np.float64)
-    x, y, z = ((vertices[:, k] - vertices[:, k].mean())[mesh.faces] for k in range(3))
-    # 6 × the signed volume of the tetrahedron each face spans with the centroid (triple product)
-    tetra = (
-        x[:, 0] * (y[:, 1] * z[:, 2] - z[:, 1] * y[:, 2])
-        + y[:, 0] * (z[:, 1] * x[:, 2] - x[:, 1] * z[:, 2])
-        + z[:, 0] * (x[:, 1] * y[:, 2] - y[:, 1] * x[:, 2])
-    )
-    volume = np.bincount(labels, weights=tetra, minlength=count)
+    volume = shell_volumes(vertices, mesh.faces, labels)
     cells = (vertices - plan.origin) / plan.voxel
     on_boundary = (cells < _BOUNDARY_TOLERANCE) | (cells > np.asarray(plan.cells) - _BOUNDARY_TOLERANCE)
     open_face = on_boundary.any(axis=1)[mesh.faces].any(axis=1)

@@ -90,7 +90,13 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--test-frames", type=int, default=4, help="frames per held-out motion of the test shapes (default 4)"
     )
-    s.add_argument("--coat", type=float, default=1000 * COAT, metavar="MM", help="as for build (default 1.5)")
+    s.add_argument(
+        "--coat",
+        type=float,
+        default=1000 * COAT,
+        metavar="MM",
+        help=f"as for build (default {1000 * COAT:g})",
+    )
     worker_args(s)
 
     s = sub.add_parser("render", help="render frames of a subject or mesh files to one PNG (front and side)")

@@ -13,6 +13,7 @@ import manifold3d
 import numpy as np
 import trimesh
 
+from ngif_serve.engine.cavities import face_components, shell_volumes
 from ngif_train.errors import DataError
 
 COAT = 0.0015  # metres: the default coat, which closes slits narrower than 3 mm
@@ -25,7 +26,7 @@ def body_parts(faces: np.ndarray) -> list[np.ndarray]:
 
 
 def coated_parts(vertices: np.ndarray, faces: np.ndarray, parts: list[np.ndarray], coat: float) -> np.ndarray:
-    """`vertices` with each part's moved `coat` metres along that part's own vertex normals."""
+    """`vertices` with each part's vertices moved `coat` metres along that part's own vertex normals."""
     out = np.array(vertices, dtype=np.float64, copy=True)
     for p in parts:
         used = np.unique(faces[p])
@@ -36,11 +37,8 @@ def coated_parts(vertices: np.ndarray, faces: np.ndarray, parts: list[np.ndarray
 
 def without_voids(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     """`mesh` without its closed inward shells (negative volume): the voids it encloses, filled."""
-    labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, len(mesh.faces))
-    centred = mesh.triangles - mesh.vertices.mean(0)
-    tetra = np.einsum("ij,ij->i", centred[:, 0], np.cross(centred[:, 1], centred[:, 2]))  # 6 × volume
-    volume = np.bincount(labels, weights=tetra)
-    keep = volume[labels] > 0
+    labels = face_components(mesh.faces, len(mesh.vertices))
+    keep = shell_volumes(mesh.vertices, mesh.faces, labels)[labels] > 0
     if keep.all():
         return mesh
     out = trimesh.Trimesh(mesh.vertices, mesh.faces[keep], process=False)
