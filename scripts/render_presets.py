@@ -22,9 +22,10 @@ from ngif_serve.engine.pipeline import Meshing
 from ngif_serve.engine.runtime import Body, ModelRuntime
 from ngif_serve.engine.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
+from ngif_train.body.parts import body_parts
 from ngif_train.evaluation.metrics import evaluate_meshes
 from ngif_train.synth.motions import PRESET_NAMES, preset_pose
-from ngif_train.synth.scan import COAT, body_parts
+from ngif_train.synth.scan import COAT
 from ngif_train.synth.subject import GARMENTS, scan_frame
 from ngif_train.viz.render import render_views
 

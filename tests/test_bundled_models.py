@@ -22,8 +22,8 @@ from ngif_serve.engine.pipeline import Meshing
 from ngif_serve.engine.runtime import Body, ModelRuntime
 from ngif_serve.engine.timing import Deadline, StageTimer
 from ngif_train.body.mannequin import load_mannequin
+from ngif_train.body.parts import body_parts
 from ngif_train.evaluation.metrics import component_labels, evaluate_meshes
-from ngif_train.synth.scan import body_parts
 from ngif_train.synth.subject import scan_frame
 
 BUNDLED = EXPORTS

@@ -4,7 +4,8 @@ import numpy as np
 import trimesh
 
 from ngif_train.body.mannequin import load_mannequin
-from ngif_train.synth.scan import COAT, body_parts, union_scan
+from ngif_train.body.parts import body_parts
+from ngif_train.synth.scan import COAT, union_scan
 
 
 def _boxes(*boxes: tuple[tuple[float, float, float], tuple[float, float, float]]):

@@ -7,6 +7,7 @@ import trimesh
 from viewer_presets import viewer_presets
 
 from ngif_train.body.mannequin import load_mannequin
+from ngif_train.body.parts import body_parts
 from ngif_train.body.skinning import skin_points
 from ngif_train.body.smpl_tree import JOINT_NAMES
 from ngif_train.synth.garment import DressStyle, dress_mesh
@@ -23,7 +24,6 @@ from ngif_train.synth.motions import (
     motion_poses,
     preset_pose,
 )
-from ngif_train.synth.scan import body_parts
 from ngif_train.synth.subject import scan_frame
 
 

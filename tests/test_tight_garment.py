@@ -7,10 +7,11 @@ import torch
 import trimesh
 
 from ngif_train.body.mannequin import load_mannequin
+from ngif_train.body.parts import body_parts
 from ngif_train.body.skeleton import Skeleton
 from ngif_train.body.skinning import skin_points
 from ngif_train.body.smpl_tree import JOINT_NAMES
-from ngif_train.synth.scan import body_parts, union_scan
+from ngif_train.synth.scan import union_scan
 from ngif_train.synth.tight_garment import TightStyle, tight_garment
 
 _J = {name: i for i, name in enumerate(JOINT_NAMES)}

@@ -15,12 +15,13 @@ import torch
 from ngif_train import __version__
 from ngif_train.body.body_model import BodyModel
 from ngif_train.body.mannequin import load_mannequin
+from ngif_train.body.parts import body_parts
 from ngif_train.data.layout import Split, SubjectDir, SubjectParams
 from ngif_train.data.pose_file import read_pose_file
 from ngif_train.errors import DataError, UsageError
 from ngif_train.parallel import complete_frames
 from ngif_train.synth.motions import MOTIONS, OOD_MOTIONS, TEST_MOTIONS, TRAIN_MOTIONS, motion_frames
-from ngif_train.synth.scan import COAT, body_parts
+from ngif_train.synth.scan import COAT
 from ngif_train.synth.subject import GARMENTS, scan_frame
 
 

@@ -19,12 +19,6 @@ from ngif_train.errors import DataError
 COAT = 0.0015  # metres: the default coat, which closes slits narrower than 3 mm
 
 
-def body_parts(faces: np.ndarray) -> list[np.ndarray]:
-    """Face index sets of the body mesh's connected components (each a closed part)."""
-    labels = trimesh.graph.connected_component_labels(trimesh.graph.face_adjacency(faces), len(faces))
-    return [np.nonzero(labels == k)[0] for k in range(labels.max() + 1)]
-
-
 def coated_parts(vertices: np.ndarray, faces: np.ndarray, parts: list[np.ndarray], coat: float) -> np.ndarray:
     """`vertices` with each part's vertices moved `coat` metres along that part's own vertex normals."""
     out = np.array(vertices, dtype=np.float64, copy=True)
