@@ -20,7 +20,10 @@ from ngif_train.model.checkpoint import Checkpoint, CheckpointInfo
 MIN_ABS_DET = 0.05
 # Where the cycle gate sets the SDF, the value is a distance between points that went through that
 # inverse, with no network to smooth it: float32 error there is |δp̄| ≈ ε/|det| directly, so such
-# points are compared only where the blend is ten times better conditioned.
+# points are compared only where the blend is ten times better conditioned. So are the points whose
+# SDF the body fill sets: the fill brings points deep inside the body into the normal band below,
+# where the network's normal of a badly conditioned blend (the random extreme pose) is compared
+# although no served mesh has a vertex there that anyone sees.
 MIN_ABS_DET_GATED = 0.5
 # Normals are served at mesh vertices only, where the SDF is within a fraction of a grid cell of
 # zero (a cell of the coarsest served grid, 32³ over a 1.6 m box, is 5 cm): they are compared there.
@@ -81,13 +84,14 @@ def session(path: Path, threads: int = 2) -> ort.InferenceSession:
 def _comparable(graph: ServingGraph, feeds: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Per point: whether its un-posing is well enough conditioned to compare — |det| of the blended
     3×3 Σ wᵢRᵢ (from the torch model's own weights) ≥ MIN_ABS_DET, or ≥ MIN_ABS_DET_GATED where
-    the cycle gate sets the SDF — and whether it is ill-conditioned (|det| < MIN_ABS_DET)."""
+    a query-time bound (the cycle gate, the body fill) sets the SDF — and whether it is
+    ill-conditioned (|det| < MIN_ABS_DET)."""
     pts, pose, betas, transl = (torch.as_tensor(feeds[k])[None] for k in INPUTS)
     _, transforms = graph.model.skeleton(pose, betas, transl)
     query = graph.model.query(pts, pose, betas, transl)
     det = np.abs(torch.linalg.det(blend_transforms(query.weights, transforms)[0, :, :3, :3]).numpy())
-    gated = (query.sdf > graph.model.query(pts, pose, betas, transl, gate=False).sdf)[0].numpy()
-    return np.where(gated, det >= MIN_ABS_DET_GATED, det >= MIN_ABS_DET), det < MIN_ABS_DET
+    bounded = (query.sdf != graph.model.query(pts, pose, betas, transl, gate=False).sdf)[0].numpy()
+    return np.where(bounded, det >= MIN_ABS_DET_GATED, det >= MIN_ABS_DET), det < MIN_ABS_DET
 
 
 def check_parity(

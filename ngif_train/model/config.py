@@ -57,6 +57,21 @@ class PriorConfig:
 
 
 @dataclass(frozen=True)
+class BodyFillConfig:
+    """The query-time bound that keeps the posed body's interior solid (`ngif_train.model.body_fill`):
+    `anchors` posed body vertices; a point more than about `margin` metres under its nearest
+    anchor's tangent plane is inside; `cone` keeps points beside an anchor (not under it) out."""
+
+    anchors: int = 2048
+    margin: float = 0.015
+    cone: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.anchors < 1 or self.margin <= 0 or self.cone < 0:
+            raise ConfigError(f"body fill: need anchors ≥ 1, margin > 0, cone ≥ 0 ({self})")
+
+
+@dataclass(frozen=True)
 class ModelConfig:
     """Sizes of the four Neural-GIF networks (None switches a network off).
 
@@ -73,7 +88,9 @@ class ModelConfig:
     with the prior's canonical weights it lands more than `cycle_gate` metres plus its distance
     away — is outside (`ngif_train.model.neural_gif`); None (the default) switches the gate off.
     cycle_feature: that cycle distance is an input of f_CSDF and f_norm (needs the skinning prior;
-    ignored without). betas_input: a multi-shape model (the paper's §3.4): β is an input of f_w,
+    ignored without). body_fill: at query time, points well inside the posed body are inside
+    (d ← min(d, f), `ngif_train.model.body_fill`); None (the default) switches it off.
+    betas_input: a multi-shape model (the paper's §3.4): β is an input of f_w,
     f_def, f_CSDF and f_norm, and the skinning prior's canonical geometry follows β (fitted
     linearly over the training bodies, `ngif_train.model.shape_fit`); off, one body shape.
     shape_map: a multi-shape model's canonical space is the mean training shape's rest pose,
@@ -97,6 +114,7 @@ class ModelConfig:
     pose_chain: bool = True  # w∘θ weighs each joint by the point's weight on it and on its descendants
     cycle_gate: float | None = None  # m: sdf ≥ (cycle distance − this) (needs the skinning prior)
     cycle_feature: bool = True  # the cycle distance is an input of f_CSDF and f_norm
+    body_fill: BodyFillConfig | None = None  # query time: the posed body's interior is inside
     betas_input: bool = False  # multi-shape: β conditions every network and the prior
     shape_map: bool = False  # multi-shape: canonical space is the mean shape's (needs betas_input)
     gravity_input: bool = False  # gravity in the root frame conditions f_def, f_CSDF and f_norm
@@ -108,6 +126,8 @@ class ModelConfig:
             raise ConfigError("model.betas_input does not support skinning_parts (per-joint f_w)")
         if self.shape_map and not self.betas_input:
             raise ConfigError("model.shape_map needs a multi-shape model (model.betas_input)")
+        if self.body_fill is not None and self.betas_input:
+            raise ConfigError("model.body_fill does not support a multi-shape model (model.betas_input)")
 
 
 def to_dict(config: Any) -> dict[str, Any]:

@@ -30,12 +30,17 @@ def _anchor_prior(anchors: int) -> int:
     return _PAIR * anchors + 2 * anchors * NUM_JOINTS
 
 
+def _body_fill(anchors: int) -> int:
+    """The body fill: ‖p − a‖² to every posed anchor, then the nearest one's height and reach."""
+    return _PAIR * anchors + 2 * 2 * 3
+
+
 @dataclass(frozen=True)
 class FlopCount:
     """Per-point FLOPs of each part of a query."""
 
     skinning: int
-    geometry: int  # blending and applying transforms, the weighted pose, the cycle distance
+    geometry: int  # blending and applying transforms, the weighted pose, the cycle distance, the body fill
     displacement: int
     sdf: int
     normals: int
@@ -88,6 +93,7 @@ def count_flops(config: ModelConfig) -> FlopCount:
         + (_CYCLE if prior and (config.cycle_gate is not None or config.cycle_feature) else 0)
         + (_JOINT_FRAMES if frames else 0)
         + (_SHAPE_MAP if config.shape_map else 0)
+        + (_body_fill(config.body_fill.anchors) if config.body_fill else 0)
         + _DISTANCES
         * (1 + int(config.skinning is not None and not frames) + int(config.displacement is not None)),
         displacement=_net(config.displacement, cond, 3) + _net(config.shape_displacement, NUM_BETAS, 3),

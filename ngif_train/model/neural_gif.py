@@ -6,6 +6,7 @@
     Δp̄  = f_def(p̄ − J̄₀, [w'∘θ, ‖p̄ − J̄ⱼ‖])  (+ f_def-β(p̄ − J̄₀, β) when enabled)
     c   = ‖LBS(p̄, w_prior(p̄)) − p‖                        the cycle distance
     d   = max(f_CSDF(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖, c/s]), c − g),  q = p̄ + Δp̄
+    d  ← min(d, f_body(p))                                with `body_fill`: the body's interior is inside
     n   = normalise((Σ wᵢBᵢ)₃ₓ₃⁻ᵀ f_norm(q − J̄₀, [w'∘θ, ‖q − J̄ⱼ‖, c/s]))
 
 A multi-shape model (`betas_input`) appends β to the conditioning of f_w, f_def, f_CSDF and f_norm,
@@ -21,7 +22,8 @@ cycle distance c always re-poses with the capsules' canonical weights (cheap, an
 there). It tells f_CSDF and f_norm (`cycle_feature`, as LEAP feeds it to its occupancy network)
 which of the posed points that un-pose to one canonical place it is looking at: where bones bend,
 blending folds free space onto the body, and only c tells the two apart. The gate (`cycle_gate` g,
-off by default) declares a point outside outright at query time.
+off by default) declares a point outside outright at query time; the body fill (`body_fill`, off
+by default) declares a point well inside the posed body inside (`ngif_train.model.body_fill`).
 w' = w summed down the kinematic chain (`pose_chain`; without it w' = w, the paper's w∘θ).
 Everything is batched tensor code without data-dependent control flow, so it traces to ONNX.
 """
@@ -37,6 +39,7 @@ from ngif_train.body.skeleton import Skeleton, SkeletonData
 from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS
 from ngif_train.model.affine import apply_3x3, repose, unpose
 from ngif_train.model.anchor_prior import AnchorPrior
+from ngif_train.model.body_fill import BodyFill
 from ngif_train.model.config import ConfigError, ModelConfig, PriorConfig
 from ngif_train.model.features import (
     chain_matrix,
@@ -120,6 +123,7 @@ class NeuralGIF(torch.nn.Module):
             self.prior = SkinningPrior(PriorConfig(), shapes)
         elif prior is not None:
             self.prior = SkinningPrior(prior, shapes)
+        self.body_fill = BodyFill(config.body_fill) if config.body_fill else None
         for field in (self.displacement, self.shape_net):
             if field is not None:
                 field.mlp.zero_output()
@@ -156,11 +160,16 @@ class NeuralGIF(torch.nn.Module):
         """β for the priors: only a multi-shape model's priors depend on it."""
         return betas if self.config.betas_input else None
 
-    def set_body(self, vertices: np.ndarray, weights: np.ndarray) -> None:
-        """Fit the priors to the subject's canonical body: vertices (V, 3), skinning weights (V, 24)."""
+    def set_body(self, vertices: np.ndarray, weights: np.ndarray, faces: np.ndarray | None = None) -> None:
+        """Fit the priors (and the body fill, which needs the mesh's faces (F, 3)) to the subject's
+        canonical body: vertices (V, 3), skinning weights (V, 24)."""
         for prior in (self.prior, self.anchor_prior):
             if prior is not None:
                 prior.set_body(vertices, weights)
+        if self.body_fill is not None:
+            if faces is None:
+                raise ValueError("the body fill needs the body mesh's faces")
+            self.body_fill.set_body(vertices, faces, weights)
 
     def set_bodies(self, bodies: Sequence[BodyModel]) -> None:
         """Fit the priors to the training bodies: one for a single-shape model; for a multi-shape
@@ -168,7 +177,7 @@ class NeuralGIF(torch.nn.Module):
         if not self.config.betas_input:
             if len(bodies) != 1:
                 raise ConfigError(f"{len(bodies)} body shapes need a multi-shape model (model.betas_input)")
-            self.set_body(bodies[0].vertices, bodies[0].weights)
+            self.set_body(bodies[0].vertices, bodies[0].weights, bodies[0].faces)
             return
         if len({b.vertices.shape for b in bodies}) != 1:
             raise ConfigError("the training bodies must share one mesh topology (same vertex count)")
@@ -223,7 +232,8 @@ class NeuralGIF(torch.nn.Module):
 
         `weights` (B, N, 24) replace f_w (ablation a); `displacement=False` skips f_def and
         f_def-β (training stages before they are switched on); `normals` runs f_norm; `gate=False`
-        leaves out the cycle gate (training fits the networks' own SDF).
+        leaves out the query-time bounds, the cycle gate and the body fill (training fits the
+        networks' own SDF).
         """
         joints, transforms = self.skeleton(pose, betas, transl)
         residual = None
@@ -262,6 +272,8 @@ class NeuralGIF(torch.nn.Module):
         if gated:
             assert cycle is not None and self.config.cycle_gate is not None
             sdf = torch.maximum(sdf, cycle - self.config.cycle_gate)
+        if gate and self.body_fill is not None:
+            sdf = torch.minimum(sdf, self.body_fill(points, transforms))
         normal = None
         if normals:
             if self.normal_net is None:
