@@ -31,8 +31,7 @@ BUNDLED = EXPORTS
 NOT_YET = {
     ("dress", "Wave"): "a lump and specks around the raised hand: ghost area 3 %",
     ("dress", "Sit"): "the hem below the knees frayed into specks: ghost area 5 %",
-    ("tight", "Wave"): "a mitten, lumps and specks at the raised hand: ghost area 1.6 %",
-    ("tight", "Sit"): "closed-off sheets inside the hips and thighs: ghost area 3 %",
+    ("tight", "Wave"): "a mitten, lumps and specks at the raised hand: ghost area 1.5 %",
     ("none", "Wave"): "lumps at the raised forearm and hand: ghost area 4 %",
     ("none", "Sit"): "3 specks in the crotch between the thighs: ghost area 2 %",
 }

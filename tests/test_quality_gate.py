@@ -80,7 +80,7 @@ HELD_OUT = {
     ("tight", "test_walk", 0): (0.71, 0.986, 0.00),
     ("tight", "test_arm_raise", 0): (1.02, 0.981, 0.30),
     ("tight", "test_lunge", 0): (0.79, 0.981, 0.01),
-    ("tight", "test_walk_twist", 4): (0.87, 0.982, 0.25),
+    ("tight", "test_walk_twist", 4): (0.87, 0.982, 0.24),
     ("none", "test_walk", 0): (1.24, 0.982, 0.25),  # the multi-shape model at its mean (training) shape
     ("none", "test_arm_raise", 0): (1.48, 0.976, 0.68),
     ("none", "test_lunge", 0): (1.06, 0.984, 0.02),
