@@ -46,7 +46,8 @@ def _main() -> None:
             parents=skeleton.parents,
         ),
     )
-    missing, unexpected = model.load_state_dict(ckpt.model.state_dict(), strict=False)
+    weights = {k: v for k, v in ckpt.model.state_dict().items() if not k.startswith("body_fill.")}
+    missing, unexpected = model.load_state_dict(weights, strict=False)  # a fill there is replaced
     if unexpected or any(not k.startswith("body_fill.") for k in missing):
         raise NgifError(f"{args.checkpoint}: its networks do not match its config")
     assert model.body_fill is not None

@@ -16,12 +16,14 @@ h = (p − a)·n, to give
 
 deep under the anchor (h ≈ −r) f ≈ m − r, negative once the point is more than m inside; r + h ≥
 0 grows when p lies beside the anchor rather than under it, so points outside the body that only
-graze an anchor's tangent plane (beside a sharp edge, beyond a fingertip) are never filled. On the
-synthetic subject's held-out poses, 2048 anchors, m = 15 mm, λ = 1 fill about 70 % of the points
-more than 2 cm inside the clothed scan and 1 in 10 000 points outside it, all within 3 cm of it
-(docs/model.md). The distances are computed in float64 (the nearest anchor must not change with
-float32 rounding between torch and onnxruntime). Per point: one (5 × V) product, an arg-min over
-V and a gather (≈ 0.02 MFLOP at V = 2048); it traces to standard ONNX.
+graze an anchor's tangent plane (beside a sharp edge) are never filled. An anchor where its part
+is thinner than 2m (the hands, the ends of parts) fills nothing (mₐ = 1 m): no point lies deeper
+than m inside there, and the planes of the fingers' anchors filled points beside them. On the bare
+mannequin in held-out and out-of-distribution poses, 2048 anchors, m = 15 mm, λ = 1 fill about
+60 % of the points more than 2 cm inside the body and none outside it (docs/model.md). The
+distances are computed in float64 (the nearest anchor must not change with float32 rounding
+between torch and onnxruntime). Per point: one (5 × V) product, an arg-min over V and a gather
+(≈ 0.02 MFLOP at V = 2048); it traces to standard ONNX.
 """
 
 import numpy as np
