@@ -51,13 +51,17 @@ def _main() -> None:
     if args.out.suffix != ".onnx":
         raise UsageError(f"{args.out}: the output must be an .onnx file")
     checkpoint = load_checkpoint(args.checkpoint)
+    normals = not args.sdf_only
+    if normals and checkpoint.model.normal_net is None:
+        print(f"{args.checkpoint}: no normal network (an ablation without f_norm): exporting SDF only")
+        normals = False
     reports = []
 
     def check(tmp: Path) -> None:
         reports.append(check_parity(tmp, checkpoint, points_per_pose=args.parity_points))
 
     result = export_graph(
-        checkpoint, args.checkpoint, args.out, opset=args.opset, normals=not args.sdf_only, check=check
+        checkpoint, args.checkpoint, args.out, opset=args.opset, normals=normals, check=check
     )
     parity = reports[0]
     print(f"wrote {result.path} ({result.size_bytes / 1e6:.2f} MB, opset {result.opset})")

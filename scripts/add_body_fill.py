@@ -12,7 +12,6 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from ngif_train.body.skeleton import SkeletonData
 from ngif_train.cli_errors import run_cli
 from ngif_train.data.layout import SubjectDir
 from ngif_train.errors import NgifError
@@ -37,15 +36,7 @@ def _main() -> None:
     body = SubjectDir(args.data).read_body()
     config = dict(ckpt.config, model=dict(ckpt.config["model"], body_fill=dataclasses.asdict(fill)))
     model_config = from_dict(ModelConfig, config["model"], "config.model")
-    skeleton = ckpt.model.skeleton
-    model = NeuralGIF(
-        model_config,
-        SkeletonData(
-            rest_joints=skeleton.rest_joints.double().numpy(),
-            joint_dirs=skeleton.joint_dirs.double().numpy(),
-            parents=skeleton.parents,
-        ),
-    )
+    model = NeuralGIF(model_config, ckpt.model.skeleton.data())
     weights = {k: v for k, v in ckpt.model.state_dict().items() if not k.startswith("body_fill.")}
     missing, unexpected = model.load_state_dict(weights, strict=False)  # a fill there is replaced
     if unexpected or any(not k.startswith("body_fill.") for k in missing):

@@ -32,7 +32,9 @@ from ngif_export.parity import ParityError, check_parity, parity_poses, session
 from ngif_export.triton import graph_signature, parse_config
 from ngif_serve.engine.integrity import DIGEST_KEY, REFERENCE_KEY, graph_digest
 from ngif_train.evaluation.reconstruct import reconstruct
-from ngif_train.model.checkpoint import load_checkpoint
+from ngif_train.model.checkpoint import load_checkpoint, save_checkpoint
+from ngif_train.model.config import ModelConfig, from_dict
+from ngif_train.model.neural_gif import NeuralGIF
 from ngif_train.training.trainer import open_run
 
 pytestmark = pytest.mark.slow  # a model trained for real, then exported and served
@@ -337,3 +339,18 @@ def test_kill_9_mid_export_leaves_the_previous_output_whole(
     assert [p.name for p in tmp_path.iterdir() if not p.name.startswith(".")] == ["model.onnx"]
     (left,) = tmp_path.glob(".model.*.tmp.onnx")
     assert when == "tracing" or left.stat().st_size > 0
+
+
+def test_a_model_without_a_normal_network_exports_sdf_only(trained: Path, tmp_path: Path) -> None:
+    """Ablation (b) has no f_norm: `ngif-export` writes its SDF-only graph instead of failing."""
+    ckpt = load_checkpoint(trained)
+    config = dict(ckpt.config, model=dict(ckpt.config["model"], normals=None))
+    model = NeuralGIF(from_dict(ModelConfig, config["model"]), ckpt.model.skeleton.data())
+    weights = {k: v for k, v in ckpt.model.state_dict().items() if not k.startswith("normal_net.")}
+    model.load_state_dict(weights)
+    no_normals = tmp_path / "b.pt"
+    save_checkpoint(no_normals, model.eval(), config, ckpt.info)
+    r = _export(no_normals, tmp_path / "b.onnx")
+    assert r.returncode == 0, r.stderr
+    assert "exporting SDF only" in r.stdout
+    assert [o.name for o in session(tmp_path / "b.onnx").get_outputs()] == ["sdf", "joints"]

@@ -41,6 +41,14 @@ class Skeleton(torch.nn.Module):
         self.register_buffer("rest_joints", torch.as_tensor(data.rest_joints, dtype=dtype))
         self.register_buffer("joint_dirs", torch.as_tensor(data.joint_dirs, dtype=dtype))
 
+    def data(self) -> SkeletonData:
+        """The rest joints, joint directions (float64) and tree this skeleton was built from."""
+        return SkeletonData(
+            rest_joints=self.rest_joints.double().numpy(),
+            joint_dirs=self.joint_dirs.double().numpy(),
+            parents=self.parents,
+        )
+
     def joints_rest(self, betas: torch.Tensor) -> torch.Tensor:
         """Canonical joint positions (B, 24, 3) for betas (B, 10)."""
         return self.rest_joints + torch.einsum("jck,bk->bjc", self.joint_dirs, betas)
