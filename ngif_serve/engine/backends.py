@@ -90,7 +90,15 @@ def _openvino(model: onnx.ModelProto, workers: int, call_threads: int) -> Graph:
         return [results[port] for port in compiled.outputs]
 
     inputs = {port.get_any_name() for port in compiled.inputs}
-    return Graph(inputs, [port.get_any_name() for port in compiled.outputs], run)
+    return Graph(inputs, [_onnx_name(port, model) for port in compiled.outputs], run)
+
+
+def _onnx_name(port: Any, model: onnx.ModelProto) -> str:
+    """The graph output name of an OpenVINO output port: OpenVINO merges tensors its CPU plugin
+    makes one (a cast to float64, which it runs in float32, with its input), and a port then has
+    several names, of which ``get_any_name`` may not be the one the graph declares."""
+    declared = [name for name in port.get_names() if name in {o.name for o in model.graph.output}]
+    return declared[0] if declared else port.get_any_name()
 
 
 def require(backend: str) -> None:
