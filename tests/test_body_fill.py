@@ -6,6 +6,7 @@ import torch
 
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.body.parts import body_parts
+from ngif_train.body.skeleton import Skeleton
 from ngif_train.data.sdf import signed_distance
 from ngif_train.model.body_fill import BodyFill
 from ngif_train.model.config import BodyFillConfig, ConfigError, ModelConfig, NetConfig
@@ -29,8 +30,6 @@ def fill(body) -> BodyFill:
 def _posed(body, pose: np.ndarray, transl: np.ndarray):
     """Transforms (1, 24, 4, 4) of a pose and 60 000 points around its bare body, with their true
     signed distance to it (bare scan: no garment, no coat)."""
-    from ngif_train.body.skeleton import Skeleton
-
     _, transforms = Skeleton(body.skeleton)(
         torch.tensor(pose[None], dtype=torch.float32), torch.zeros(1, 10), torch.tensor(transl[None]).float()
     )

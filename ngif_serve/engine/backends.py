@@ -90,15 +90,16 @@ def _openvino(model: onnx.ModelProto, workers: int, call_threads: int) -> Graph:
         return [results[port] for port in compiled.outputs]
 
     inputs = {port.get_any_name() for port in compiled.inputs}
-    return Graph(inputs, [_onnx_name(port, model) for port in compiled.outputs], run)
+    declared = {o.name for o in model.graph.output}
+    return Graph(inputs, [_declared_name(port, declared) for port in compiled.outputs], run)
 
 
-def _onnx_name(port: Any, model: onnx.ModelProto) -> str:
-    """The graph output name of an OpenVINO output port: OpenVINO merges tensors its CPU plugin
+def _declared_name(port: Any, declared: set[str]) -> str:
+    """The graph's own name for an OpenVINO output port: OpenVINO merges tensors its CPU plugin
     makes one (a cast to float64, which it runs in float32, with its input), and a port then has
     several names, of which ``get_any_name`` may not be the one the graph declares."""
-    declared = [name for name in port.get_names() if name in {o.name for o in model.graph.output}]
-    return declared[0] if declared else port.get_any_name()
+    names = sorted(set(port.get_names()) & declared)
+    return names[0] if names else port.get_any_name()
 
 
 def require(backend: str) -> None:

@@ -30,7 +30,7 @@ import numpy as np
 import torch
 import trimesh
 
-from ngif_train.body.parts import body_parts
+from ngif_train.body.parts import body_parts, part_vertex_normals
 from ngif_train.body.skinning import blend_transforms
 from ngif_train.body.smpl_tree import NUM_JOINTS
 from ngif_train.data.sdf import winding_number
@@ -41,15 +41,6 @@ from ngif_train.model.features import squared_distances
 
 _BURIED = 0.5  # winding number of another part above this: the vertex lies inside that part
 _NEVER = 1.0  # m: the margin of an anchor on a part thinner than twice the margin (it fills nothing)
-
-
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray, parts: list[np.ndarray]) -> np.ndarray:
-    """Every vertex's outward unit normal (V, 3) within its own closed part (face index sets)."""
-    normals = np.zeros_like(vertices, dtype=np.float64)
-    for part in parts:
-        used = np.unique(faces[part])
-        normals[used] = trimesh.Trimesh(vertices, faces[part], process=False).vertex_normals[used]
-    return normals
 
 
 def buried_vertices(vertices: np.ndarray, faces: np.ndarray, parts: list[np.ndarray]) -> np.ndarray:
@@ -63,20 +54,23 @@ def buried_vertices(vertices: np.ndarray, faces: np.ndarray, parts: list[np.ndar
 
 
 def thickness(
-    vertices: np.ndarray, faces: np.ndarray, parts: list[np.ndarray], normals: np.ndarray
+    vertices: np.ndarray, faces: np.ndarray, parts: list[np.ndarray], normals: np.ndarray, index: np.ndarray
 ) -> np.ndarray:
-    """Each vertex's depth (V,) through its own part along its inward normal: to the part's vertex
-    on the opposite side (its normal turned away by more than 120°) nearest to that line."""
-    out = np.zeros(len(vertices))
+    """The depth (len(index),) of the vertices `index` through their own part along their inward
+    normals: to the part's vertex on the opposite side (its normal turned away by more than 120°)
+    nearest to that line."""
+    out = np.zeros(len(index))
     for part in parts:
         used = np.unique(faces[part])
+        mine = np.nonzero(np.isin(index, used))[0]
+        a, na = vertices[index[mine]], normals[index[mine]]
         p, n = vertices[used], normals[used]
-        offset = p[None, :, :] - p[:, None, :]  # (a, v, 3): v − a
-        height = np.einsum("ak,avk->av", n, offset)  # (v − a)·n_a
-        lateral = np.linalg.norm(offset - height[..., None] * n[:, None, :], axis=-1)
-        opposite = (n @ n.T < -0.5) & (height < 0)
+        offset = p[None, :, :] - a[:, None, :]  # (a, v, 3): v − a
+        height = np.einsum("ak,avk->av", na, offset)  # (v − a)·n_a
+        lateral = np.linalg.norm(offset - height[..., None] * na[:, None, :], axis=-1)
+        opposite = (na @ n.T < -0.5) & (height < 0)
         nearest = np.where(opposite, lateral - height, np.inf).argmin(1)
-        out[used] = -height[np.arange(len(used)), nearest]
+        out[mine] = -height[np.arange(len(mine)), nearest]
     return out
 
 
@@ -97,12 +91,12 @@ class BodyFill(torch.nn.Module):
         skinning weights (V, 24)."""
         vertices, faces = np.asarray(vertices, np.float64), np.asarray(faces)
         parts = body_parts(faces)
-        normals = vertex_normals(vertices, faces, parts)
+        normals = part_vertex_normals(vertices, faces, parts)
         outer = np.nonzero(~buried_vertices(vertices, faces, parts))[0]
         if len(outer) < self.config.anchors:
             raise ValueError(f"the body has {len(outer)} outer vertices, fewer than {self.config.anchors}")
         index = outer[farthest_points(vertices[outer], self.config.anchors)]
-        thin = thickness(vertices, faces, parts, normals)[index] < 2 * self.config.margin
+        thin = thickness(vertices, faces, parts, normals, index) < 2 * self.config.margin
         margin = np.where(thin, _NEVER, self.config.margin)
         for buffer, value in zip(
             (self.anchors, self.normals, self.anchor_weights, self.margin),

@@ -14,6 +14,7 @@ import numpy as np
 import trimesh
 
 from ngif_serve.engine.cavities import face_components, shell_volumes
+from ngif_train.body.parts import part_vertex_normals
 from ngif_train.errors import DataError
 
 COAT = 0.0015  # metres: the default coat, which closes slits narrower than 3 mm
@@ -21,12 +22,7 @@ COAT = 0.0015  # metres: the default coat, which closes slits narrower than 3 mm
 
 def coated_parts(vertices: np.ndarray, faces: np.ndarray, parts: list[np.ndarray], coat: float) -> np.ndarray:
     """`vertices` with each part's vertices moved `coat` metres along that part's own vertex normals."""
-    out = np.array(vertices, dtype=np.float64, copy=True)
-    for p in parts:
-        used = np.unique(faces[p])
-        normals = trimesh.Trimesh(vertices, faces[p], process=False).vertex_normals
-        out[used] += coat * normals[used]
-    return out
+    return np.asarray(vertices, dtype=np.float64) + coat * part_vertex_normals(vertices, faces, parts)
 
 
 def without_voids(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
