@@ -90,6 +90,27 @@ def test_viewer_presets_are_in_the_training_distribution() -> None:
         assert gap < 0.15, f"viewer preset {name}: nearest training frame differs by {gap:.2f} rad"
 
 
+def _hand_in_head(body, pose: np.ndarray) -> float:
+    """How deep (m) the forearms' and hands' vertices reach into the head and neck parts in a pose."""
+    vertices = body.pose(pose, np.zeros(3))[0][0]
+    owner = {}  # part faces → the joint that skins the part most
+    for faces in body_parts(body.faces):
+        joint = np.bincount(body.weights[np.unique(body.faces[faces])].argmax(1)).argmax()
+        owner.setdefault(JOINT_NAMES[joint].split("_")[-1], []).append(body.faces[faces])
+    arms = np.unique(np.concatenate(owner["elbow"] + owner["wrist"] + owner["hand"]))
+    inside = [
+        igl.signed_distance(vertices[arms], vertices, f)[0].min() for f in owner["neck"] + owner["head"]
+    ]
+    return max(0.0, -min(inside))
+
+
+def test_no_viewer_preset_puts_a_hand_inside_the_head(body) -> None:
+    for name in PRESET_NAMES:
+        assert _hand_in_head(body, preset_pose(name)) < 0.005, name
+    # the training library's Wave hold is the former preset, whose forearm reached into the head
+    assert _hand_in_head(body, motion_poses("hold_wave")[0]) > 0.03
+
+
 def _frames(body, motions, per_motion):
     for name in motions:
         poses, trans = motion_frames(name, body.skeleton, n_frames=per_motion)

@@ -24,7 +24,7 @@ const PRESETS = {
   "A-pose": { "L arm up": -45, "R arm up": -45 },
   Walk: { "L arm up": -70, "R arm up": -70, "L elbow bend": 15, "R elbow bend": 15,
           "L leg forward": 25, "R leg forward": -15, "L knee bend": 10, "R knee bend": 25 },
-  Wave: { "L arm up": -70, "R arm up": 110, "R elbow bend": 70, "Head turn": -20 },
+  Wave: { "L arm up": -70, "R arm up": 100, "R elbow bend": 70, "Head turn": -20 },
   Sit: { "L arm up": -60, "R arm up": -60, "L elbow bend": 40, "R elbow bend": 40,
          "L leg forward": 90, "R leg forward": 90, "L knee bend": 90, "R knee bend": 90 },
 };

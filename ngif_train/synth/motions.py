@@ -14,7 +14,8 @@ Three disjoint sets of sequences (docs/data.md):
   sequences);
 - OOD_MOTIONS: `run` and `kick`, whose amplitudes lie beyond every training range
   (out-of-distribution, reported apart, never trained on).
-Every viewer preset (T-pose, A-pose, Walk, Wave, Sit) is held, with a small sway, in TRAIN_MOTIONS.
+Every viewer preset (T-pose, A-pose, Walk, Wave, Sit) is held, with a small sway, in TRAIN_MOTIONS;
+the Wave hold is still the former Wave preset (`_FORMER_WAVE`), which the bundled models trained on.
 """
 
 from collections.abc import Callable
@@ -191,7 +192,8 @@ def _hold(phi: np.ndarray, p: Params) -> Rotations:
     s, c = np.sin(phi), np.cos(phi)
     sway = p["sway"]
     out = {
-        key: np.broadcast_to(value, (len(phi), 3)).copy() for key, value in _preset(int(p["preset"])).items()
+        key: np.broadcast_to(value, (len(phi), 3)).copy()
+        for key, value in _preset(int(p["preset"]), held=True).items()
     }
     for joint, axis, wave in (
         ("spine2", 2, s),
@@ -212,7 +214,16 @@ PRESET_NAMES = ("T-pose", "A-pose", "Walk", "Wave", "Sit")
 _D = np.pi / 180
 
 
-def _preset(index: int) -> Rotations:
+def _former_wave() -> Rotations:
+    """The Wave preset until 2026-12-22: the raised forearm passes 42 mm into the head, a pose no
+    body can take (no other training or held-out sequence comes near it). The training library
+    still holds it, so the bundled models, trained on it, reproduce; the next retraining of all
+    three should hold the current preset instead."""
+    return {**_arm("left", -70 * _D), **_arm("right", 110 * _D, 0, 70 * _D), "neck": _v(0, -20 * _D)}
+
+
+def _preset(index: int, held: bool = False) -> Rotations:
+    """A viewer preset's joint rotations; `held`: as the training library holds it."""
     name = PRESET_NAMES[index]
     if name == "T-pose":
         return {}
@@ -224,8 +235,10 @@ def _preset(index: int) -> Rotations:
             **_leg("left", 25 * _D, 0, 10 * _D - 0.05),
             **_leg("right", -15 * _D, 0, 25 * _D - 0.05),
         }
-    if name == "Wave":
-        return {**_arm("left", -70 * _D), **_arm("right", 110 * _D, 0, 70 * _D), "neck": _v(0, -20 * _D)}
+    if name == "Wave":  # the raised hand beside the head, clear of it
+        if held:
+            return _former_wave()
+        return {**_arm("left", -70 * _D), **_arm("right", 100 * _D, 0, 70 * _D), "neck": _v(0, -20 * _D)}
     return {
         **_arms(-60 * _D, 0, 40 * _D),
         **_leg("left", 90 * _D, 0, 90 * _D - 0.05),
