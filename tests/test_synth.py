@@ -93,7 +93,7 @@ def test_viewer_presets_are_in_the_training_distribution() -> None:
 def _hand_in_head(body, pose: np.ndarray) -> float:
     """How deep (m) the forearms' and hands' vertices reach into the head and neck parts in a pose."""
     vertices = body.pose(pose, np.zeros(3))[0][0]
-    owner = {}  # part faces → the joint that skins the part most
+    owner = {}  # joint kind (elbow, wrist, hand, neck, head, …) → the faces of the parts it skins most
     for faces in body_parts(body.faces):
         joint = np.bincount(body.weights[np.unique(body.faces[faces])].argmax(1)).argmax()
         owner.setdefault(JOINT_NAMES[joint].split("_")[-1], []).append(body.faces[faces])

@@ -15,7 +15,7 @@ Three disjoint sets of sequences (docs/data.md):
 - OOD_MOTIONS: `run` and `kick`, whose amplitudes lie beyond every training range
   (out-of-distribution, reported apart, never trained on).
 Every viewer preset (T-pose, A-pose, Walk, Wave, Sit) is held, with a small sway, in TRAIN_MOTIONS;
-the Wave hold is still the former Wave preset (`_FORMER_WAVE`), which the bundled models trained on.
+the Wave hold is still the former Wave preset (`_FORMER_WAVE_RAISE`), which the bundled models trained on.
 """
 
 from collections.abc import Callable
@@ -214,12 +214,12 @@ PRESET_NAMES = ("T-pose", "A-pose", "Walk", "Wave", "Sit")
 _D = np.pi / 180
 
 
-def _former_wave() -> Rotations:
-    """The Wave preset until 2026-12-22: the raised forearm passes 42 mm into the head, a pose no
-    body can take (no other training or held-out sequence comes near it). The training library
-    still holds it, so the bundled models, trained on it, reproduce; the next retraining of all
-    three should hold the current preset instead."""
-    return {**_arm("left", -70 * _D), **_arm("right", 110 * _D, 0, 70 * _D), "neck": _v(0, -20 * _D)}
+_WAVE_RAISE = 100  # degrees above the T: the raised hand beside the head, clear of it
+# The Wave preset until 2026-12-22 raised the arm to 110°, and the forearm passed 42 mm into the
+# head, a pose no body can take (no other training or held-out sequence puts a hand in the head).
+# The training library still holds it, so the bundled models, trained on it, reproduce; the next
+# retraining of all three should hold the current preset instead.
+_FORMER_WAVE_RAISE = 110
 
 
 def _preset(index: int, held: bool = False) -> Rotations:
@@ -235,10 +235,13 @@ def _preset(index: int, held: bool = False) -> Rotations:
             **_leg("left", 25 * _D, 0, 10 * _D - 0.05),
             **_leg("right", -15 * _D, 0, 25 * _D - 0.05),
         }
-    if name == "Wave":  # the raised hand beside the head, clear of it
-        if held:
-            return _former_wave()
-        return {**_arm("left", -70 * _D), **_arm("right", 100 * _D, 0, 70 * _D), "neck": _v(0, -20 * _D)}
+    if name == "Wave":
+        elevation = _FORMER_WAVE_RAISE if held else _WAVE_RAISE
+        return {
+            **_arm("left", -70 * _D),
+            **_arm("right", elevation * _D, 0, 70 * _D),
+            "neck": _v(0, -20 * _D),
+        }
     return {
         **_arms(-60 * _D, 0, 40 * _D),
         **_leg("left", 90 * _D, 0, 90 * _D - 0.05),
