@@ -14,6 +14,7 @@ from ngif_train.synth.garment import DressStyle, dress_mesh
 from ngif_train.synth.joint_limits import JOINT_LIMITS
 from ngif_train.synth.motions import (
     FAMILIES,
+    INTERPENETRATING,
     MOTIONS,
     OOD_MOTIONS,
     PRESET_NAMES,
@@ -24,6 +25,7 @@ from ngif_train.synth.motions import (
     motion_poses,
     preset_pose,
 )
+from ngif_train.synth.penetration import REST_OVERLAP, penetration
 from ngif_train.synth.subject import scan_frame
 
 
@@ -90,25 +92,23 @@ def test_viewer_presets_are_in_the_training_distribution() -> None:
         assert gap < 0.15, f"viewer preset {name}: nearest training frame differs by {gap:.2f} rad"
 
 
-def _hand_in_head(body, pose: np.ndarray) -> float:
-    """How deep (m) the forearms' and hands' vertices reach into the head and neck parts in a pose."""
-    vertices = body.pose(pose, np.zeros(3))[0][0]
-    owner = {}  # joint kind (elbow, wrist, hand, neck, head, …) → the faces of the parts it skins most
-    for faces in body_parts(body.faces):
-        joint = np.bincount(body.weights[np.unique(body.faces[faces])].argmax(1)).argmax()
-        owner.setdefault(JOINT_NAMES[joint].split("_")[-1], []).append(body.faces[faces])
-    arms = np.unique(np.concatenate(owner["elbow"] + owner["wrist"] + owner["hand"]))
-    inside = [
-        igl.signed_distance(vertices[arms], vertices, f)[0].min() for f in owner["neck"] + owner["head"]
-    ]
-    return max(0.0, -min(inside))
-
-
-def test_no_viewer_preset_puts_a_hand_inside_the_head(body) -> None:
+def test_no_viewer_preset_pushes_a_part_into_another(body) -> None:
     for name in PRESET_NAMES:
-        assert _hand_in_head(body, preset_pose(name)) < 0.005, name
-    # the training library's Wave hold is the former preset, whose forearm reached into the head
-    assert _hand_in_head(body, motion_poses("hold_wave")[0]) > 0.03
+        depth, _ = penetration(body, preset_pose(name))
+        assert depth < REST_OVERLAP + 0.005, f"{name}: a part {depth * 1000:.0f} mm inside another"
+
+
+@pytest.mark.slow
+def test_the_interpenetrating_training_motions_are_named(body) -> None:
+    assert set(INTERPENETRATING) <= set(TRAIN_MOTIONS)
+    for name in INTERPENETRATING:
+        deepest = max(penetration(body, pose)[0] for pose in motion_poses(name)[::2])
+        assert deepest > REST_OVERLAP + 0.015, name
+    # the Wave preset's own hold keeps the raised hand clear of the head
+    assert (
+        max(penetration(body, pose)[0] for pose in motion_poses("hold_wave_clear")[::2])
+        < REST_OVERLAP + 0.005
+    )
 
 
 def _frames(body, motions, per_motion):

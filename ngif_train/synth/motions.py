@@ -14,8 +14,11 @@ Three disjoint sets of sequences (docs/data.md):
   sequences);
 - OOD_MOTIONS: `run` and `kick`, whose amplitudes lie beyond every training range
   (out-of-distribution, reported apart, never trained on).
-Every viewer preset (T-pose, A-pose, Walk, Wave, Sit) is held, with a small sway, in TRAIN_MOTIONS;
-the Wave hold is still the former Wave preset (`_FORMER_WAVE_RAISE`), which the bundled models trained on.
+Every viewer preset (T-pose, A-pose, Walk, Wave, Sit) is held, with a small sway, in TRAIN_MOTIONS.
+The Wave preset is held twice: `hold_wave` as the former preset (`_FORMER_WAVE_RAISE`, the forearm
+in the head), which the tight and multi-shape models trained on, and `hold_wave_clear` as it is
+now. INTERPENETRATING names the training sequences whose poses push one body part into another
+(docs/data.md); a model's training config leaves them out (`train.exclude_motions`).
 """
 
 from collections.abc import Callable
@@ -193,7 +196,7 @@ def _hold(phi: np.ndarray, p: Params) -> Rotations:
     sway = p["sway"]
     out = {
         key: np.broadcast_to(value, (len(phi), 3)).copy()
-        for key, value in _preset(int(p["preset"]), held=True).items()
+        for key, value in _preset(int(p["preset"]), former=not p.get("clear")).items()
     }
     for joint, axis, wave in (
         ("spine2", 2, s),
@@ -217,13 +220,12 @@ _D = np.pi / 180
 _WAVE_RAISE = 100  # degrees above the T: the raised hand beside the head, clear of it
 # The Wave preset until 2026-12-22 raised the arm to 110°, and the forearm passed 42 mm into the
 # head, a pose no body can take (no other training or held-out sequence puts a hand in the head).
-# The training library still holds it, so the bundled models, trained on it, reproduce; the next
-# retraining of all three should hold the current preset instead.
+# The library still holds it (`hold_wave`), so the models trained on it reproduce.
 _FORMER_WAVE_RAISE = 110
 
 
-def _preset(index: int, held: bool = False) -> Rotations:
-    """A viewer preset's joint rotations; `held`: as the training library holds it."""
+def _preset(index: int, former: bool = False) -> Rotations:
+    """A viewer preset's joint rotations; `former`: the Wave as `hold_wave` holds it."""
     name = PRESET_NAMES[index]
     if name == "T-pose":
         return {}
@@ -236,7 +238,7 @@ def _preset(index: int, held: bool = False) -> Rotations:
             **_leg("right", -15 * _D, 0, 25 * _D - 0.05),
         }
     if name == "Wave":
-        elevation = _FORMER_WAVE_RAISE if held else _WAVE_RAISE
+        elevation = _FORMER_WAVE_RAISE if former else _WAVE_RAISE
         return {
             **_arm("left", -70 * _D),
             **_arm("right", elevation * _D, 0, 70 * _D),
@@ -504,6 +506,17 @@ def _library() -> tuple[dict[str, MotionSpec], tuple[str, ...], tuple[str, ...],
     for k in range(TWISTED_DRAWS):  # draw k of every family before draw k + 1: the library only grows
         for name in train_counts:
             specs.append(_twisted(_drawn(f"{name}_twist_{k:02d}", name, rng, 20, (1.0, 1.5, 2.0), 0.5), rng))
+    # The Wave preset as it is now, held last so that every earlier frame keeps its place (the
+    # shape set deals the library's frames to its bodies in turn).
+    wave = PRESET_NAMES.index("Wave")
+    specs.append(
+        MotionSpec(
+            "hold_wave_clear",
+            "hold",
+            {"sway": 0.03 + 0.015 * wave, "preset": float(wave), "clear": 1.0},
+            frames=12,
+        )
+    )
     train = tuple(s.name for s in specs)
     # Held-out sequences: new draws (amplitudes), speeds, phases, turns and pairings.
     rng = np.random.default_rng(777)
@@ -534,6 +547,12 @@ def _library() -> tuple[dict[str, MotionSpec], tuple[str, ...], tuple[str, ...],
 
 
 MOTIONS, TRAIN_MOTIONS, TEST_MOTIONS, OOD_MOTIONS = _library()
+
+# Training sequences whose poses push one body part into another, deeper than the rest pose's own
+# overlap (the thighs, 20 mm), at their worst frame (`scripts/self_penetration.py --every 1`): the
+# former Wave's forearm 59 mm into the head, the two forearms 40 mm into each other, the right hand
+# 38 mm into the right thigh. No body takes these poses; their scans are unions of overlapping parts.
+INTERPENETRATING = ("hold_wave", "turn+arm_raise_00", "run_twist_00")
 
 
 def preset_pose(name: str) -> np.ndarray:

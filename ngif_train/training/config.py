@@ -91,6 +91,7 @@ class TrainConfig:
     body_points_per_frame: int = 512  # body-surface points with skinning weights
     box_points_per_frame: int = 256  # points uniform in the meshing box, with their SDF
     box_samples: int = 8192  # box points drawn per frame when the data is loaded (0: none)
+    exclude_motions: tuple[str, ...] = ()  # training motions of the data left out (each must be one)
     normal_band: float = 0.01  # δ (m): the normal loss uses samples with |d*| < δ
     bounds_pad: float = 0.05  # m added to the largest excursion of the surface from the joints' box
     checkpoint_every: int = 250

@@ -180,7 +180,7 @@ class TrainingData:
         if not roots or len(set(resolved)) != len(resolved):
             raise DataError("give each subject directory once (at least one)")
         subjects = [SubjectDir(r) for r in roots]
-        frame_ids = [_train_frames(s) for s in subjects]
+        frame_ids = _train_frames(subjects, config.train.exclude_motions)
         nearest = config.model.skinning is None
         diffused = any(s.losses.skinning_free for s in config.train.stages)
         bodies = [s.read_body() for s in subjects]
@@ -284,20 +284,32 @@ class TrainingData:
         )
 
 
-def _train_frames(subject: SubjectDir) -> tuple[str, ...]:
-    """The ids of a subject's training frames; DataError unless all have prepared samples."""
-    if not subject.root.is_dir():
-        raise DataError(f"{subject.root}: data directory not found")
-    frame_ids = subject.frames("train")
-    if not frame_ids:
-        raise DataError(f"{subject.split_path}: the train motions have no frames")
-    missing = [f for f in frame_ids if not subject.sample_path(f).is_file()]
-    if missing:
-        raise DataError(
-            f"{subject.sample_path(missing[0])}: samples of {len(missing)} training frame(s) "
-            f"missing (run `ngif-data prepare {subject.root}`)"
-        )
-    return frame_ids
+def _train_frames(subjects: Sequence[SubjectDir], exclude: Sequence[str]) -> list[tuple[str, ...]]:
+    """The ids of each subject's training frames but those of the motions `exclude`; DataError
+    unless every excluded motion is a training motion of some subject and every frame kept has
+    prepared samples."""
+    for subject in subjects:
+        if not subject.root.is_dir():
+            raise DataError(f"{subject.root}: data directory not found")
+    trained = {m for s in subjects for m in s.read_split().train}
+    unknown = [m for m in exclude if m not in trained]
+    if unknown:
+        raise DataError(f"train.exclude_motions: {unknown[0]!r} is not a training motion of the data")
+    out = []
+    for subject in subjects:
+        params = subject.read_params()
+        train = set(subject.read_split().train) - set(exclude)
+        frame_ids = tuple(f for f, m in zip(params.frame_ids, params.motions, strict=True) if m in train)
+        if not frame_ids:
+            raise DataError(f"{subject.split_path}: the train motions have no frames")
+        missing = [f for f in frame_ids if not subject.sample_path(f).is_file()]
+        if missing:
+            raise DataError(
+                f"{subject.sample_path(missing[0])}: samples of {len(missing)} training frame(s) "
+                f"missing (run `ngif-data prepare {subject.root}`)"
+            )
+        out.append(frame_ids)
+    return out
 
 
 def _append(group: dict[str, list[np.ndarray]], **arrays: np.ndarray) -> None:

@@ -207,11 +207,12 @@ class Trainer:
         return path
 
     def _provenance(self) -> dict[str, Any]:
+        excluded = self.config.train.exclude_motions
         subjects = [
             {
                 "data": str(s.root.resolve()),
                 "subject": str((s.read_meta() if s.meta_path.is_file() else {}).get("name", s.root.name)),
-                "train_motions": list(s.read_split().train),
+                "train_motions": [m for m in s.read_split().train if m not in excluded],
             }
             for s in self.data.subjects
         ]

@@ -1,0 +1,48 @@
+"""Which frames a run trains on: the data's training motions but those its config leaves out."""
+
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+from smoke_run import smoke_config
+
+from ngif_train.data.layout import SubjectDir
+from ngif_train.errors import DataError
+from ngif_train.training.dataset import TrainingData
+
+
+@pytest.fixture()
+def two_motions(tiny_subject: Path, tmp_path: Path) -> Path:
+    """The tiny subject with its two training frames relabelled as two motions, walk_a and walk_b."""
+    root = tmp_path / "two"
+    shutil.copytree(tiny_subject, root)
+    subject = SubjectDir(root)
+    params, split = subject.read_params(), subject.read_split()
+    (first, second) = subject.frames("train")
+    relabel = {first: "walk_a", second: "walk_b"}
+    motions = tuple(relabel.get(f, m) for f, m in zip(params.frame_ids, params.motions, strict=True))
+    subject.write_params(replace(params, motions=motions))
+    subject.write_split(replace(split, train=("walk_a", "walk_b")))
+    return root
+
+
+def _load(root: Path, exclude: tuple[str, ...]) -> TrainingData:
+    config = smoke_config()
+    train = replace(config.train, frames_per_step=1, exclude_motions=exclude)
+    return TrainingData.load(root, replace(config, train=train))
+
+
+def test_excluded_motions_are_not_trained_on(two_motions: Path) -> None:
+    subject = SubjectDir(two_motions)
+    first, second = subject.frames("train")
+    assert _load(two_motions, ()).frame_ids == (first, second)
+    assert _load(two_motions, ("walk_b",)).frame_ids == (first,)
+    assert _load(two_motions, ("walk_a",)).frame_ids == (second,)
+
+
+def test_excluding_what_is_not_a_training_motion_fails(two_motions: Path) -> None:
+    with pytest.raises(DataError, match="'test_walk' is not a training motion"):
+        _load(two_motions, ("test_walk",))
+    with pytest.raises(DataError, match="no frames"):
+        _load(two_motions, ("walk_a", "walk_b"))
