@@ -294,7 +294,10 @@ def _train_frames(subjects: Sequence[SubjectDir], exclude: Sequence[str]) -> lis
     trained = {m for s in subjects for m in s.read_split().train}
     unknown = [m for m in exclude if m not in trained]
     if unknown:
-        raise DataError(f"train.exclude_motions: {unknown[0]!r} is not a training motion of the data")
+        raise DataError(
+            f"train.exclude_motions: {unknown[0]!r} is not a training motion of the data "
+            "(drop it from the config)"
+        )
     out = []
     for subject in subjects:
         params = subject.read_params()
