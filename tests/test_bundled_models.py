@@ -29,8 +29,7 @@ from ngif_train.synth.subject import scan_frame
 BUNDLED = EXPORTS
 # (garment, preset) → why it is not yet whole (measured at 256³, docs/evaluation.md)
 NOT_YET = {
-    ("dress", "Wave"): "specks around the raised hand: ghost area 1.1 %",
-    ("dress", "Sit"): "the hem below the knees frayed into specks: ghost area 5 %",
+    ("dress", "Sit"): "the hem below the knees frayed into specks: ghost area 3.9 %",
     ("none", "Wave"): "the raised shoulder and upper arm swollen, the hand rough: ghost area 2.8 %",
     ("none", "Sit"): "3 specks in the crotch between the thighs: ghost area 2 %",
 }
