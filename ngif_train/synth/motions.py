@@ -479,6 +479,14 @@ def _twisted(spec: MotionSpec, rng: np.random.Generator) -> MotionSpec:
     return replace(spec, twists=twists)
 
 
+def _held(k: int, clear: bool = False) -> MotionSpec:
+    """The hold of viewer preset k (12 frames, its own sway); `clear`: the Wave as it is now."""
+    params = {"sway": 0.03 + 0.015 * k, "preset": float(k)} | ({"clear": 1.0} if clear else {})
+    return MotionSpec(
+        f"hold_{PRESET_NAMES[k].lower()}" + ("_clear" if clear else ""), "hold", params, frames=12
+    )
+
+
 def _library() -> tuple[dict[str, MotionSpec], tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
     specs: list[MotionSpec] = []
     rng = np.random.default_rng(20261215)
@@ -497,9 +505,7 @@ def _library() -> tuple[dict[str, MotionSpec], tuple[str, ...], tuple[str, ...],
     for name, count in train_counts.items():
         specs += [_drawn(f"{name}_{k:02d}", name, rng, 20, (1.0, 1.5, 2.0), 0.5) for k in range(count)]
     specs += [_drawn(f"{a}+{b}_00", f"{a}+{b}", rng, 20, (1.0,), 0.5) for a, b in _TRAIN_COMBOS]
-    for k, preset in enumerate(PRESET_NAMES):
-        params = {"sway": 0.03 + 0.015 * k, "preset": float(k)}
-        specs.append(MotionSpec(f"hold_{preset.lower()}", "hold", params, frames=12))
+    specs += [_held(k) for k in range(len(PRESET_NAMES))]
     # Twisted sequences: three more draws of each family with the limbs turned about their length
     # (upper arms, forearms, hands, thighs), as people hold them and the families above never do.
     rng = np.random.default_rng(20261220)
@@ -508,15 +514,7 @@ def _library() -> tuple[dict[str, MotionSpec], tuple[str, ...], tuple[str, ...],
             specs.append(_twisted(_drawn(f"{name}_twist_{k:02d}", name, rng, 20, (1.0, 1.5, 2.0), 0.5), rng))
     # The Wave preset as it is now, held last so that every earlier frame keeps its place (the
     # shape set deals the library's frames to its bodies in turn).
-    wave = PRESET_NAMES.index("Wave")
-    specs.append(
-        MotionSpec(
-            "hold_wave_clear",
-            "hold",
-            {"sway": 0.03 + 0.015 * wave, "preset": float(wave), "clear": 1.0},
-            frames=12,
-        )
-    )
+    specs.append(_held(PRESET_NAMES.index("Wave"), clear=True))
     train = tuple(s.name for s in specs)
     # Held-out sequences: new draws (amplitudes), speeds, phases, turns and pairings.
     rng = np.random.default_rng(777)

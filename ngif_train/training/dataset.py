@@ -291,17 +291,17 @@ def _train_frames(subjects: Sequence[SubjectDir], exclude: Sequence[str]) -> lis
     for subject in subjects:
         if not subject.root.is_dir():
             raise DataError(f"{subject.root}: data directory not found")
-    trained = {m for s in subjects for m in s.read_split().train}
-    unknown = [m for m in exclude if m not in trained]
+    splits = [s.read_split() for s in subjects]
+    unknown = [m for m in exclude if not any(m in split.train for split in splits)]
     if unknown:
         raise DataError(
             f"train.exclude_motions: {unknown[0]!r} is not a training motion of the data "
             "(drop it from the config)"
         )
     out = []
-    for subject in subjects:
+    for subject, split in zip(subjects, splits, strict=True):
         params = subject.read_params()
-        train = set(subject.read_split().train) - set(exclude)
+        train = set(split.train) - set(exclude)
         frame_ids = tuple(f for f, m in zip(params.frame_ids, params.motions, strict=True) if m in train)
         if not frame_ids:
             raise DataError(f"{subject.split_path}: the train motions have no frames")
