@@ -10,6 +10,7 @@ from smoke_run import smoke_config
 from ngif_train.data.layout import SubjectDir
 from ngif_train.errors import DataError
 from ngif_train.training.dataset import TrainingData
+from ngif_train.training.trainer import open_run
 
 
 @pytest.fixture()
@@ -46,3 +47,12 @@ def test_excluding_what_is_not_a_training_motion_fails(two_motions: Path) -> Non
         _load(two_motions, ("test_walk",))
     with pytest.raises(DataError, match="no frames"):
         _load(two_motions, ("walk_a", "walk_b"))
+
+
+def test_refused_data_leaves_no_run_directory(two_motions: Path, tmp_path: Path) -> None:
+    config = smoke_config()
+    config = replace(config, train=replace(config.train, exclude_motions=("walk_a", "walk_b")))
+    run_dir = tmp_path / "run"
+    with pytest.raises(DataError, match="no frames"):
+        open_run(config, two_motions, run_dir, resume=False)
+    assert not run_dir.exists()

@@ -260,5 +260,6 @@ def open_run(
         config = load_config(run_dir / "config.json")
     config = config or RunConfig()
     check_config(config)
+    data = TrainingData.load(data_dirs, config)  # refused data leaves no empty run_dir behind
     run_dir.mkdir(parents=True, exist_ok=True)
-    return Trainer(config, TrainingData.load(data_dirs, config), run_dir, previous)
+    return Trainer(config, data, run_dir, previous)
