@@ -1,10 +1,13 @@
 """Give a trained checkpoint the query-time body fill (docs/model.md), its weights unchanged.
 
     python scripts/add_body_fill.py IN.pt OUT.pt --data data/tight [--anchors 2048 --margin 0.015 --cone 1]
+    python scripts/add_body_fill.py IN.pt OUT.pt --data data/shapes      # a multi-shape model
 
 The fill is a bound applied at query time only (training fits the networks' own SDF), so a model
 trained without it gets exactly what the same training with it would give: its config gains
-`model.body_fill`, and the fill's anchors are chosen on the subject's body (`--data`'s body.npz).
+`model.body_fill`, and the fill's anchors are chosen on the subject's body (`--data`'s body.npz),
+or, for a multi-shape model, fitted linearly in β over its training bodies (`--data` as for
+ngif-train: the subject directories, or the shape set).
 """
 
 import argparse
@@ -14,6 +17,7 @@ from pathlib import Path
 
 from ngif_train.cli_errors import run_cli
 from ngif_train.data.layout import SubjectDir
+from ngif_train.data.shape_set import training_dirs
 from ngif_train.errors import NgifError
 from ngif_train.model.checkpoint import load_checkpoint, save_checkpoint
 from ngif_train.model.config import BodyFillConfig, ModelConfig, from_dict, to_dict
@@ -24,7 +28,7 @@ def _main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("checkpoint", type=Path)
     p.add_argument("out", type=Path)
-    p.add_argument("--data", type=Path, required=True, help="the subject directory the model trained on")
+    p.add_argument("--data", type=Path, nargs="+", required=True, help="the data the model trained on")
     defaults = BodyFillConfig()
     for name in ("anchors", "margin", "cone"):
         p.add_argument(f"--{name}", type=type(getattr(defaults, name)), default=getattr(defaults, name))
@@ -33,7 +37,7 @@ def _main() -> None:
     ckpt = load_checkpoint(args.checkpoint)
     if ckpt.training is not None:
         raise NgifError(f"{args.checkpoint}: a training checkpoint; give the finished model.pt")
-    body = SubjectDir(args.data).read_body()
+    bodies = [SubjectDir(d).read_body() for d in training_dirs(args.data)]
     config = dict(ckpt.config, model=dict(ckpt.config["model"], body_fill=dataclasses.asdict(fill)))
     model_config = from_dict(ModelConfig, config["model"], "config.model")
     model = NeuralGIF(model_config, ckpt.model.skeleton.data())
@@ -42,7 +46,12 @@ def _main() -> None:
     if unexpected or any(not k.startswith("body_fill.") for k in missing):
         raise NgifError(f"{args.checkpoint}: its networks do not match its config")
     assert model.body_fill is not None
-    model.body_fill.set_body(body.vertices, body.faces, body.weights)
+    if model_config.betas_input:
+        model.body_fill.set_shapes(bodies)
+    elif len(bodies) == 1:
+        model.body_fill.set_body(bodies[0].vertices, bodies[0].faces, bodies[0].weights)
+    else:
+        raise NgifError(f"{len(bodies)} bodies in --data: a single-shape model trained on one")
     save_checkpoint(args.out, model.eval(), dict(config, model=to_dict(model_config)), ckpt.info)
     print(f"{args.out}: body fill {fill}")
 

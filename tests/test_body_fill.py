@@ -31,7 +31,9 @@ def _posed(body, pose: np.ndarray, transl: np.ndarray):
     """Transforms (1, 24, 4, 4) of a pose and 60 000 points around its bare body, with their true
     signed distance to it (bare scan: no garment, no coat)."""
     _, transforms = Skeleton(body.skeleton)(
-        torch.tensor(pose[None], dtype=torch.float32), torch.zeros(1, 10), torch.tensor(transl[None]).float()
+        torch.tensor(pose[None], dtype=torch.float32),
+        torch.tensor(body.betas[None], dtype=torch.float32),
+        torch.tensor(transl[None]).float(),
     )
     scan = scan_frame(body, body_parts(body.faces), pose, transl, "none", seed=0, coat=0.0)
     rng = np.random.default_rng(0)
@@ -84,8 +86,24 @@ def test_the_fill_bounds_the_sdf_from_above_at_query_time_only(body) -> None:
     assert (bounded < 0).sum() > 20  # it fills the body's inside (the pelvis, the thighs)
 
 
+def test_a_multi_shape_fill_follows_the_body_shape(fill) -> None:
+    """Fitted over three training bodies (β1 = −2, 0, 2), the fill holds the inside of an unseen
+    smaller body (β1 = −1.5) and nothing outside it, where the mean body's own fill spills out."""
+    bodies = [load_mannequin(np.array([b] + [0.0] * 9)) for b in (-2.0, 0.0, 2.0)]
+    multi = BodyFill(BodyFillConfig(), shapes=True)
+    multi.set_shapes(bodies)
+    unseen = load_mannequin(np.array([-1.5] + [0.0] * 9))
+    transforms, points, truth = _posed(unseen, preset_pose("Walk"), np.zeros(3))
+    betas = torch.tensor(unseen.betas[None], dtype=torch.float32)
+    with torch.no_grad():
+        f = multi(torch.tensor(points[None], dtype=torch.float32), transforms, betas)[0].numpy()
+        mean_only = fill(torch.tensor(points[None], dtype=torch.float32), transforms)[0].numpy()
+    deep, outside = truth < -0.03, truth > 0.005
+    assert deep.sum() > 1000 and (f[deep] < 0).mean() > 0.5
+    assert (f[outside] < 0).sum() == 0
+    assert (mean_only[outside] < 0).sum() > 40  # the mean body is larger: its fill spills (measured 81)
+
+
 def test_body_fill_config_is_checked() -> None:
     with pytest.raises(ConfigError, match="body fill"):
         BodyFillConfig(margin=0.0)
-    with pytest.raises(ConfigError, match="multi-shape"):
-        ModelConfig(body_fill=BodyFillConfig(), betas_input=True)

@@ -1,6 +1,8 @@
 """Multi-shape models (paper §3.4, `model.betas_input`): priors that follow β, the single-shape
 path unchanged, and a tiny model trained for real on two body shapes, then exported."""
 
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -8,6 +10,7 @@ import numpy as np
 import onnx
 import pytest
 import torch
+import trimesh
 from smoke_run import smoke_config
 
 from ngif_export.onnx_export import export_graph
@@ -230,3 +233,33 @@ def test_a_multi_shape_checkpoint_exports_with_its_betas_range_and_parity(
     }
     low, high = (sess.run(["sdf"], feeds | {"betas": _betas(b).astype(np.float32)})[0] for b in (-2.0, 2.0))
     assert np.abs(low - high).max() > 0.05
+
+
+@pytest.mark.slow
+def test_a_multi_shape_model_takes_a_body_fill_that_follows_beta(
+    two_shapes: list[Path], trained: Path, tmp_path: Path
+) -> None:
+    """scripts/add_body_fill.py fits the fill over the training bodies; the export keeps parity
+    and the graph fills the inside of each body at its own β."""
+    filled = tmp_path / "filled.pt"
+    script = Path(__file__).parents[1] / "scripts" / "add_body_fill.py"
+    cmd = [sys.executable, str(script), str(trained), str(filled), "--data", *map(str, two_shapes)]
+    subprocess.run(cmd, check=True, capture_output=True)
+    ckpt = load_checkpoint(filled)
+    assert ckpt.model.body_fill is not None and ckpt.model.body_fill.anchor_dirs is not None
+    out = tmp_path / "filled.onnx"
+    export_graph(ckpt, filled, out, check=lambda p: check_parity(p, ckpt, points_per_pose=2000))
+    sess = session(out)
+    for root in two_shapes:
+        body = SubjectDir(root).read_body()
+        points = np.random.default_rng(0).uniform(body.vertices.min(0), body.vertices.max(0), (20_000, 3))
+        truth = signed_distance(points, trimesh.Trimesh(body.vertices, body.faces, process=False))[0]
+        deep = points[truth < -0.03].astype(np.float32)
+        feeds = {"points": deep, "pose": np.zeros(72, np.float32), "transl": np.zeros(3, np.float32)}
+        sdf = sess.run(["sdf"], feeds | {"betas": body.betas.astype(np.float32)})[0]
+        betas = torch.tensor(body.betas[None], dtype=torch.float32)
+        with torch.no_grad():
+            transforms = ckpt.model.skeleton(torch.zeros(1, 72), betas, torch.zeros(1, 3))[1]
+            bound = ckpt.model.body_fill(torch.from_numpy(deep)[None], transforms, betas)[0].numpy()
+        assert len(deep) > 100 and (bound < 0).mean() > 0.5  # the fill holds most of the deep inside
+        assert (sdf <= bound + 1e-4).all()  # and the graph is bounded by it

@@ -24,20 +24,28 @@ mannequin in held-out and out-of-distribution poses, 2048 anchors, m = 15 mm, λ
 distances are computed in float64 (the nearest anchor must not change with float32 rounding
 between torch and onnxruntime). Per point: one (5 × V) product, an arg-min over V and a gather
 (≈ 0.02 MFLOP at V = 2048); it traces to standard ONNX.
+
+A multi-shape fill (`shapes=True`) keeps each anchor's canonical place and normal as linear
+functions of β, fitted over the training bodies (`shape_fit`, as the anchor prior does), chosen on
+the fitted body at β = 0 (its margins too), and moves them with the query's β.
 """
+
+from collections.abc import Sequence
 
 import numpy as np
 import torch
 import trimesh
 
+from ngif_train.body.body_model import BodyModel
 from ngif_train.body.parts import body_parts, part_vertex_normals
 from ngif_train.body.skinning import blend_transforms
-from ngif_train.body.smpl_tree import NUM_JOINTS
+from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS
 from ngif_train.data.sdf import winding_number
 from ngif_train.model.affine import apply_3x3
 from ngif_train.model.anchor_prior import farthest_points
 from ngif_train.model.config import BodyFillConfig
 from ngif_train.model.features import squared_distances
+from ngif_train.model.shape_fit import fit_linear_in_betas
 
 _BURIED = 0.5  # winding number of another part above this: the vertex lies inside that part
 _NEVER = 1.0  # m: the margin of an anchor on a part thinner than twice the margin (it fills nothing)
@@ -77,18 +85,23 @@ def thickness(
 class BodyFill(torch.nn.Module):
     """The bound f (B, N) of posed points: negative where they lie well inside the posed body."""
 
-    def __init__(self, config: BodyFillConfig) -> None:
+    def __init__(self, config: BodyFillConfig, shapes: bool = False) -> None:
         super().__init__()
         self.config = config
         self.register_buffer("anchors", torch.zeros(config.anchors, 3))  # canonical places
         self.register_buffer("normals", torch.zeros(config.anchors, 3))  # canonical outward normals
         self.register_buffer("anchor_weights", torch.zeros(config.anchors, NUM_JOINTS))
         self.register_buffer("margin", torch.zeros(config.anchors))  # m per anchor; _NEVER on thin parts
+        # (V, 3, 10) per unit β of the places and normals; None (no state_dict entry) for one shape
+        self.anchor_dirs: torch.Tensor | None
+        self.normal_dirs: torch.Tensor | None
+        for name in ("anchor_dirs", "normal_dirs"):
+            self.register_buffer(name, torch.zeros(config.anchors, 3, NUM_BETAS) if shapes else None)
 
     @torch.no_grad()
-    def set_body(self, vertices: np.ndarray, faces: np.ndarray, weights: np.ndarray) -> None:
+    def set_body(self, vertices: np.ndarray, faces: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """Choose the anchors on a canonical body: vertices (V, 3), faces (F, 3) of closed parts,
-        skinning weights (V, 24)."""
+        skinning weights (V, 24); returns the chosen vertices' indices."""
         vertices, faces = np.asarray(vertices, np.float64), np.asarray(faces)
         parts = body_parts(faces)
         normals = part_vertex_normals(vertices, faces, parts)
@@ -104,20 +117,46 @@ class BodyFill(torch.nn.Module):
             strict=True,
         ):
             buffer.copy_(torch.as_tensor(value, dtype=torch.float32))
+        return index
 
-    def posed(self, transforms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Posed anchors relative to the root's place and their unit normals, each (B, V, 3)."""
+    @torch.no_grad()
+    def set_shapes(self, bodies: Sequence[BodyModel]) -> None:
+        """Fit the anchors' places and normals linearly in β over canonical bodies of one mesh
+        topology; they are chosen on the fitted body at β = 0."""
+        assert self.anchor_dirs is not None and self.normal_dirs is not None, "one shape: use set_body"
+        betas = np.stack([b.betas for b in bodies])
+        base, dirs = fit_linear_in_betas(betas, np.stack([b.vertices for b in bodies]).astype(np.float64))
+        faces = bodies[0].faces
+        index = self.set_body(base, faces, np.mean([b.weights for b in bodies], 0))
+        parts = body_parts(faces)
+        normals = np.stack([part_vertex_normals(b.vertices, faces, parts)[index] for b in bodies])
+        self.normal_dirs.copy_(torch.as_tensor(fit_linear_in_betas(betas, normals)[1], dtype=torch.float32))
+        self.anchor_dirs.copy_(torch.as_tensor(dirs[index], dtype=torch.float32))
+
+    def posed(
+        self, transforms: torch.Tensor, betas: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Posed anchors relative to the root's place and their unit normals, each (B, V, 3); a
+        multi-shape fill needs the bodies' betas (B, 10)."""
         batch = transforms.shape[0]
+        anchors, normals = self.anchors.expand(batch, -1, -1), self.normals.expand(batch, -1, -1)
+        if self.anchor_dirs is not None and self.normal_dirs is not None:
+            assert betas is not None, "a multi-shape fill needs betas"
+            anchors = anchors + torch.einsum("vck,bk->bvc", self.anchor_dirs, betas)
+            normals = normals + torch.einsum("vck,bk->bvc", self.normal_dirs, betas)
         blended = blend_transforms(self.anchor_weights.expand(batch, -1, -1), transforms)
         rot = blended[..., :3, :3]
-        anchors = apply_3x3(rot, self.anchors.expand(batch, -1, -1)) + blended[..., :3, 3]
-        normals = apply_3x3(rot, self.normals.expand(batch, -1, -1))
+        anchors = apply_3x3(rot, anchors) + blended[..., :3, 3]
+        normals = apply_3x3(rot, normals)
         normals = normals / torch.sqrt((normals * normals).sum(-1, keepdim=True)).clamp_min(1e-6)
         return anchors - transforms[:, None, 0, :3, 3], normals
 
-    def forward(self, points: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
-        """f (B, N) of posed points (B, N, 3) under joint transforms (B, 24, 4, 4)."""
-        anchors, normals = self.posed(transforms)
+    def forward(
+        self, points: torch.Tensor, transforms: torch.Tensor, betas: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """f (B, N) of posed points (B, N, 3) under joint transforms (B, 24, 4, 4) (and betas
+        (B, 10) for a multi-shape fill)."""
+        anchors, normals = self.posed(transforms, betas)
         p = points - transforms[:, None, 0, :3, 3]  # about the root: small numbers whatever the place
         nearest = squared_distances(p.double(), anchors.double()).argmin(-1)  # (B, N)
         index = nearest[..., None].expand(-1, -1, 3)

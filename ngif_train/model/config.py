@@ -126,8 +126,6 @@ class ModelConfig:
             raise ConfigError("model.betas_input does not support skinning_parts (per-joint f_w)")
         if self.shape_map and not self.betas_input:
             raise ConfigError("model.shape_map needs a multi-shape model (model.betas_input)")
-        if self.body_fill is not None and self.betas_input:
-            raise ConfigError("model.body_fill does not support a multi-shape model (model.betas_input)")
 
 
 def to_dict(config: Any) -> dict[str, Any]:

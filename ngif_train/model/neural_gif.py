@@ -123,7 +123,7 @@ class NeuralGIF(torch.nn.Module):
             self.prior = SkinningPrior(PriorConfig(), shapes)
         elif prior is not None:
             self.prior = SkinningPrior(prior, shapes)
-        self.body_fill = BodyFill(config.body_fill) if config.body_fill else None
+        self.body_fill = BodyFill(config.body_fill, shapes) if config.body_fill else None
         for field in (self.displacement, self.shape_net):
             if field is not None:
                 field.mlp.zero_output()
@@ -187,6 +187,8 @@ class NeuralGIF(torch.nn.Module):
         for prior in (self.prior, self.anchor_prior, self.shape_map):
             if prior is not None:
                 prior.set_shapes(betas, vertices, weights)
+        if self.body_fill is not None:
+            self.body_fill.set_shapes(bodies)
 
     def prior_weights(
         self, points: torch.Tensor, transforms: torch.Tensor, betas: torch.Tensor
@@ -273,7 +275,7 @@ class NeuralGIF(torch.nn.Module):
             assert cycle is not None and self.config.cycle_gate is not None
             sdf = torch.maximum(sdf, cycle - self.config.cycle_gate)
         if gate and self.body_fill is not None:
-            sdf = torch.minimum(sdf, self.body_fill(points, transforms))
+            sdf = torch.minimum(sdf, self.body_fill(points, transforms, self._shape(betas)))
         normal = None
         if normals:
             if self.normal_net is None:
