@@ -32,8 +32,11 @@ def _main() -> None:
     defaults = BodyFillConfig()
     for name in ("anchors", "margin", "cone"):
         p.add_argument(f"--{name}", type=type(getattr(defaults, name)), default=getattr(defaults, name))
+    p.add_argument("--pose-burial", action="store_true", help="drop anchors a pose buries in another part")
     args = p.parse_args()
-    fill = BodyFillConfig(anchors=args.anchors, margin=args.margin, cone=args.cone)
+    fill = BodyFillConfig(
+        anchors=args.anchors, margin=args.margin, cone=args.cone, pose_burial=args.pose_burial
+    )
     ckpt = load_checkpoint(args.checkpoint)
     if ckpt.training is not None:
         raise NgifError(f"{args.checkpoint}: a training checkpoint; give the finished model.pt")

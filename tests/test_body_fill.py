@@ -104,6 +104,23 @@ def test_a_multi_shape_fill_follows_the_body_shape(fill) -> None:
     assert (mean_only[outside] < 0).sum() > 40  # the mean body is larger: its fill spills (measured 81)
 
 
+def test_pose_burial_drops_the_anchors_a_pose_pushes_into_another_part(body, fill) -> None:
+    """Sitting pushes the thighs' upper ends into the pelvis: with `pose_burial` their anchors are
+    dropped, so more of the deep inside is filled, and still nothing outside."""
+    burial = BodyFill(BodyFillConfig(pose_burial=True))
+    burial.set_body(body.vertices, body.faces, body.weights)
+    transforms, points, truth = _posed(body, preset_pose("Sit"), np.zeros(3))
+    rest = torch.eye(4).expand(1, 24, 4, 4)
+    with torch.no_grad():
+        p = torch.tensor(points[None], dtype=torch.float32)
+        before, after = fill(p, transforms)[0].numpy(), burial(p, transforms)[0].numpy()
+        dropped = [int((burial.posed(t)[0].abs() > 100).any(-1).sum()) for t in (rest, transforms)]
+    deep = truth < -0.03
+    assert (after[deep] < 0).mean() > (before[deep] < 0).mean() + 0.03, (before, after)  # 0.58 → 0.63
+    assert (after[truth > 0.005] >= 0).all()
+    assert dropped[1] > 2 * dropped[0], dropped  # measured 41 at rest (where parts meet), 145 sitting
+
+
 def test_body_fill_config_is_checked() -> None:
     with pytest.raises(ConfigError, match="body fill"):
         BodyFillConfig(margin=0.0)

@@ -30,8 +30,7 @@ BUNDLED = EXPORTS
 # (garment, preset) → why it is not yet whole (measured at 256³, docs/evaluation.md)
 NOT_YET = {
     ("dress", "Sit"): "the hem below the knees frayed into specks: ghost area 3.9 %",
-    ("none", "Wave"): "the raised shoulder and upper arm swollen, the hand rough: ghost area 2.8 %",
-    ("none", "Sit"): "3 specks in the crotch between the thighs: ghost area 2 %",
+    ("none", "Wave"): "a sheet inside the raised shoulder that the body fill misses: ghost area 1.4 %",
 }
 CASES = [
     pytest.param(g, p, marks=pytest.mark.xfail(strict=True, reason=NOT_YET[g, p]))

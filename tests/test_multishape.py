@@ -239,11 +239,19 @@ def test_a_multi_shape_checkpoint_exports_with_its_betas_range_and_parity(
 def test_a_multi_shape_model_takes_a_body_fill_that_follows_beta(
     two_shapes: list[Path], trained: Path, tmp_path: Path
 ) -> None:
-    """scripts/add_body_fill.py fits the fill over the training bodies; the export keeps parity
-    and the graph fills the inside of each body at its own β."""
+    """scripts/add_body_fill.py fits the fill (with pose burial, as bundled) over the training
+    bodies; the export keeps parity and the graph fills the inside of each body at its own β."""
     filled = tmp_path / "filled.pt"
     script = Path(__file__).parents[1] / "scripts" / "add_body_fill.py"
-    cmd = [sys.executable, str(script), str(trained), str(filled), "--data", *map(str, two_shapes)]
+    cmd = [
+        sys.executable,
+        str(script),
+        str(trained),
+        str(filled),
+        "--data",
+        *map(str, two_shapes),
+        "--pose-burial",
+    ]
     subprocess.run(cmd, check=True, capture_output=True)
     ckpt = load_checkpoint(filled)
     assert ckpt.model.body_fill is not None and ckpt.model.body_fill.anchor_dirs is not None

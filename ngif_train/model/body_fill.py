@@ -28,6 +28,13 @@ between torch and onnxruntime). Per point: one (5 × V) product, an arg-min over
 A multi-shape fill (`shapes=True`) keeps each anchor's canonical place and normal as linear
 functions of β, fitted over the training bodies (`shape_fit`, as the anchor prior does), chosen on
 the fitted body at β = 0 (its margins too), and moves them with the query's β.
+
+Anchors are chosen where nothing buries them in the rest pose, but a pose pushes parts into each
+other at the joints (sitting, the thighs' upper ends go into the pelvis). A point inside the pelvis
+then has a thigh anchor nearest, lies above its plane and is not filled. With `pose_burial`, each
+request first drops the anchors that lie under another part's anchor plane (within the cone, at any
+depth: h + λ (r + h) < 0 from the nearest anchor of any other part), so the nearest anchor of
+such a point is one of its own part's. Once per pose (a V × V product), not per point.
 """
 
 from collections.abc import Sequence
@@ -48,6 +55,8 @@ from ngif_train.model.features import squared_distances
 from ngif_train.model.shape_fit import fit_linear_in_betas
 
 _BURIED = 0.5  # winding number of another part above this: the vertex lies inside that part
+_AWAY = 1000.0  # m: where a buried anchor goes, so that no point has it nearest
+_APART = 1e6  # m²: added to the squared distance between two anchors of one part
 _NEVER = 1.0  # m: the margin of an anchor on a part thinner than twice the margin (it fills nothing)
 
 
@@ -97,6 +106,8 @@ class BodyFill(torch.nn.Module):
         self.normal_dirs: torch.Tensor | None
         for name in ("anchor_dirs", "normal_dirs"):
             self.register_buffer(name, torch.zeros(config.anchors, 3, NUM_BETAS) if shapes else None)
+        self.part: torch.Tensor | None  # (V,) each anchor's body part, with `pose_burial`
+        self.register_buffer("part", torch.zeros(config.anchors) if config.pose_burial else None)
 
     @torch.no_grad()
     def set_body(self, vertices: np.ndarray, faces: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -117,6 +128,11 @@ class BodyFill(torch.nn.Module):
             strict=True,
         ):
             buffer.copy_(torch.as_tensor(value, dtype=torch.float32))
+        if self.part is not None:
+            label = np.zeros(len(vertices))
+            for k, part in enumerate(parts):
+                label[np.unique(faces[part])] = k
+            self.part.copy_(torch.as_tensor(label[index], dtype=torch.float32))
         return index
 
     @torch.no_grad()
@@ -149,7 +165,35 @@ class BodyFill(torch.nn.Module):
         anchors = apply_3x3(rot, anchors) + blended[..., :3, 3]
         normals = apply_3x3(rot, normals)
         normals = normals / torch.sqrt((normals * normals).sum(-1, keepdim=True)).clamp_min(1e-6)
-        return anchors - transforms[:, None, 0, :3, 3], normals
+        anchors = anchors - transforms[:, None, 0, :3, 3]
+        if self.part is not None:
+            anchors = torch.where(self._buried(anchors, normals)[..., None], anchors + _AWAY, anchors)
+        return anchors, normals
+
+    def _buried(self, anchors: torch.Tensor, normals: torch.Tensor) -> torch.Tensor:
+        """Whether each posed anchor (B, V) lies under the plane of the nearest anchor of any other
+        part (the bound without its margin is negative there)."""
+        assert self.part is not None
+        a = anchors.double()
+        # ‖aᵢ − aⱼ‖² + _APART·[same part] as one product of augmented coordinates, as in
+        # squared_distances: a (V × V) mask would be folded into the graph as a constant (4 MB)
+        labels = torch.arange(int(self.part.max()) + 1, dtype=self.part.dtype)
+        key = (self.part[:, None] == labels).double().expand(a.shape[0], -1, -1)  # (B, V, parts)
+        one, norm = torch.ones_like(a[..., :1]), (a * a).sum(-1, keepdim=True)
+        left = torch.cat([a, norm, one, key * _APART**0.5], -1)
+        right = torch.cat([-2 * a, one, norm, key * _APART**0.5], -1)
+        nearest = (left @ right.transpose(1, 2)).argmin(-1)  # (B, V): the nearest of another part
+        return self._bound(anchors, anchors, normals, nearest) < self.margin[nearest]
+
+    def _bound(
+        self, p: torch.Tensor, anchors: torch.Tensor, normals: torch.Tensor, nearest: torch.Tensor
+    ) -> torch.Tensor:
+        """f (B, N) of points p (B, N, 3) from their anchors `nearest` (B, N)."""
+        index = nearest[..., None].expand(-1, -1, 3)
+        offset = p - torch.gather(anchors, 1, index)
+        height = (offset * torch.gather(normals, 1, index)).sum(-1)
+        reach = torch.sqrt((offset * offset).sum(-1) + 1e-12)
+        return self.margin[nearest] + height + self.config.cone * (reach + height)
 
     def forward(
         self, points: torch.Tensor, transforms: torch.Tensor, betas: torch.Tensor | None = None
@@ -159,8 +203,4 @@ class BodyFill(torch.nn.Module):
         anchors, normals = self.posed(transforms, betas)
         p = points - transforms[:, None, 0, :3, 3]  # about the root: small numbers whatever the place
         nearest = squared_distances(p.double(), anchors.double()).argmin(-1)  # (B, N)
-        index = nearest[..., None].expand(-1, -1, 3)
-        offset = p - torch.gather(anchors, 1, index)
-        height = (offset * torch.gather(normals, 1, index)).sum(-1)
-        reach = torch.sqrt((offset * offset).sum(-1) + 1e-12)
-        return self.margin[nearest] + height + self.config.cone * (reach + height)
+        return self._bound(p, anchors, normals, nearest)

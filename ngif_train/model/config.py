@@ -65,6 +65,7 @@ class BodyFillConfig:
     anchors: int = 2048
     margin: float = 0.015
     cone: float = 1.0
+    pose_burial: bool = False  # drop anchors that the pose pushes inside another part
 
     def __post_init__(self) -> None:
         if self.anchors < 1 or self.margin <= 0 or self.cone < 0:
