@@ -174,15 +174,12 @@ class BodyFill(torch.nn.Module):
         """Whether each posed anchor (B, V) lies under the plane of the nearest anchor of any other
         part (the bound without its margin is negative there)."""
         assert self.part is not None
-        a = anchors.double()
-        # ‖aᵢ − aⱼ‖² + _APART·[same part] as one product of augmented coordinates, as in
-        # squared_distances: a (V × V) mask would be folded into the graph as a constant (4 MB)
+        # ‖aᵢ − aⱼ‖² + _APART·[same part]: one-hot keys in the product, where a (V × V) mask would
+        # be folded into the graph as a constant (4 MB)
         labels = torch.arange(int(self.part.max()) + 1, dtype=self.part.dtype)
-        key = (self.part[:, None] == labels).double().expand(a.shape[0], -1, -1)  # (B, V, parts)
-        one, norm = torch.ones_like(a[..., :1]), (a * a).sum(-1, keepdim=True)
-        left = torch.cat([a, norm, one, key * _APART**0.5], -1)
-        right = torch.cat([-2 * a, one, norm, key * _APART**0.5], -1)
-        nearest = (left @ right.transpose(1, 2)).argmin(-1)  # (B, V): the nearest of another part
+        key = (self.part[:, None] == labels).double().expand(anchors.shape[0], -1, -1) * _APART**0.5
+        squared = squared_distances(anchors.double(), anchors.double(), keys=(key, key))
+        nearest = squared.argmin(-1)  # (B, V): the nearest anchor of another part
         return self._bound(anchors, anchors, normals, nearest) < self.margin[nearest]
 
     def _bound(

@@ -12,15 +12,23 @@ from ngif_train.body.smpl_tree import NUM_JOINTS
 DIST_EPS = 1e-12  # inside the square root: finite gradients where a distance is 0
 
 
-def squared_distances(points: torch.Tensor, others: torch.Tensor, eps: float = 0.0) -> torch.Tensor:
+def squared_distances(
+    points: torch.Tensor,
+    others: torch.Tensor,
+    eps: float = 0.0,
+    keys: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> torch.Tensor:
     """‖p − q‖² + eps (B, N, M) of points (B, N, 3) to others (B, M, 3) as one matrix product of the
     augmented coordinates [p, ‖p‖², 1]·[−2q, 1, ‖q‖² + eps]: no (N, M, 3) broadcast (which
     onnxruntime runs several times slower) and no (N, M) sums after the product.
-    Keep both sets near the origin (it cancels ≈ ‖p‖² · float epsilon)."""
+    Keep both sets near the origin (it cancels ≈ ‖p‖² · float epsilon). `keys` (B, N, K) and
+    (B, M, K) ride along as more columns: each entry gains the dot product of its two keys."""
     left = torch.cat([points, (points * points).sum(-1, keepdim=True), torch.ones_like(points[..., :1])], -1)
     right = torch.cat(
         [-2 * others, torch.ones_like(others[..., :1]), (others * others).sum(-1, keepdim=True) + eps], -1
     )
+    if keys is not None:
+        left, right = torch.cat([left, keys[0]], -1), torch.cat([right, keys[1]], -1)
     return left @ right.transpose(1, 2)
 
 
