@@ -8,11 +8,11 @@ import trimesh
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.body.skeleton import Skeleton
 from ngif_train.model.affine import repose, unpose
-from ngif_train.model.anchor_prior import AnchorPrior, farthest_points
-from ngif_train.model.config import ModelConfig, NetConfig, PriorConfig
+from ngif_train.model.anchor_prior import ARM_JOINTS, LEG_JOINTS, AnchorPrior, farthest_points
+from ngif_train.model.config import ConfigError, ModelConfig, NetConfig, PriorConfig
 from ngif_train.model.neural_gif import NeuralGIF
 from ngif_train.model.skinning_prior import SkinningPrior
-from ngif_train.synth.motions import motion_frames
+from ngif_train.synth.motions import motion_frames, preset_pose
 
 
 @pytest.fixture(scope="module")
@@ -121,3 +121,58 @@ def test_the_kernel_is_the_uncapped_one_without_subnormal_shares(body, prior) ->
     assert (shares - exact).abs().max() < 1e-6
     assert shares.min() >= torch.finfo(torch.float32).tiny  # no subnormal (nor zero) share
     assert (exact < torch.finfo(torch.float32).tiny).any()  # uncapped, many shares would be
+
+
+def _posed_body(body, preset: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """The body's vertices (1, V, 3) posed in a viewer preset, and the preset's transforms."""
+    pose = torch.tensor(preset_pose(preset), dtype=torch.float32)[None]
+    _, transforms = Skeleton(body.skeleton)(pose, torch.zeros(1, 10), torch.zeros(1, 3))
+    rest = torch.tensor(body.vertices, dtype=torch.float32)[None]
+    return repose(rest, torch.tensor(body.weights, dtype=torch.float32)[None], transforms), transforms
+
+
+def _around_the_hands(
+    body, posed: torch.Tensor, nearer: tuple[int, ...], hands=ARM_JOINTS[-4:]
+) -> torch.Tensor:
+    """Points (1, M, 3) around the `hands` (joints) 5–9 cm from the arms' skin and nearer (within
+    15 cm) the skin of the joints `nearer` than any other."""
+    torch.manual_seed(0)
+    hands = np.flatnonzero(np.isin(body.weights.argmax(1), hands))[::4]
+    around = posed[0, hands].repeat(20, 1) + 0.1 * torch.randn(20 * len(hands), 3)
+    part = body.weights.argmax(1)
+    arms, near = np.isin(part, ARM_JOINTS), np.isin(part, nearer)
+    to_arm = torch.cdist(around, posed[0, arms]).min(-1).values
+    to_near = torch.cdist(around, posed[0, near]).min(-1).values
+    to_rest = torch.cdist(around, posed[0, ~arms & ~near]).min(-1).values
+    keep = (to_arm > 0.05) & (to_arm < 0.09) & (to_near > to_arm) & (to_near < 0.15) & (to_near < to_rest)
+    assert keep.sum() > 50
+    return around[keep][None]
+
+
+def test_with_an_arm_reach_a_hand_yields_the_dress_beside_it_to_the_legs(body, prior) -> None:
+    """Sitting, hands beside the lap: points 5–9 cm from an arm and nearer the legs (where the
+    dress lies; the bundled dress model carved it away there) take the arm's weights from the
+    plain prior, and the legs' with a 4 cm arm reach. Waving, the air 5–9 cm from the raised hand
+    and nearer the head keeps the arm's weights (given to the head, it meshed as debris); on the
+    body every point keeps the plain prior's weights."""
+    reach = AnchorPrior(PriorConfig(floor=0.005, spread=0.1, anchors=1024, arm_reach=0.04))
+    reach.set_body(body.vertices, body.weights)
+
+    def arm_share(p: AnchorPrior, points: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
+        return p(points, transforms)[0][:, list(ARM_JOINTS)].sum(-1)
+
+    posed, transforms = _posed_body(body, "Sit")
+    lap = _around_the_hands(body, posed, LEG_JOINTS)
+    assert arm_share(prior, lap, transforms).median() > 0.5  # carried off with the hand
+    assert arm_share(reach, lap, transforms).median() < 0.01
+    posed, transforms = _posed_body(body, "Wave")
+    head = _around_the_hands(body, posed, (15,), hands=(21, 23))  # the raised right hand, the head
+    assert (arm_share(reach, head, transforms) - arm_share(prior, head, transforms)).abs().max() < 1e-3
+    for preset in ("Sit", "Wave", "Walk"):  # on the skin, the reach changes nothing
+        posed, transforms = _posed_body(body, preset)
+        assert (arm_share(reach, posed, transforms) - arm_share(prior, posed, transforms)).abs().max() < 0.1
+
+
+def test_an_arm_reach_needs_anchors() -> None:
+    with pytest.raises(ConfigError, match="arm_reach"):
+        PriorConfig(arm_reach=0.03)

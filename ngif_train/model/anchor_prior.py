@@ -9,7 +9,11 @@ the pose's transforms), and a posed point p takes
 with d_v = ‖p − a_v(θ)‖: on and near the body it is the body's own weights (the nearest-vertex
 weights of ablation a, smoothed over the anchors within ≈ `floor`), so un-posing a point of
 tight clothing is exact in every pose, seen or not; farther away the kernel widens and blends the
-limbs around the point. Unlike the capsule prior (`ngif_train.model.skinning_prior`), it keeps the
+limbs around the point. With `arm_reach` r, where the legs are nearer than the torso, an arm
+anchor's distance grows beyond r by `ARM_FALLOFF` × (its weight on the arm joints) × (d_v − r): a
+hand holds the points within r of it and no more, so a dress it hovers over (a sitting body's
+hands beside its lap) is un-posed with the legs that shape it, not carried off with the hand.
+Unlike the capsule prior (`ngif_train.model.skinning_prior`), it keeps the
 body's wide blends across the joints, which clothing that moves with the skin follows. Per point
 it costs a (3 × V) and a (V × 24) matrix product (≈ 0.055 MFLOP at V = 1024); it traces to
 standard ONNX.
@@ -27,6 +31,12 @@ from ngif_train.model.config import PriorConfig
 from ngif_train.model.features import DIST_EPS, squared_distances
 from ngif_train.model.shape_fit import fit_linear_in_betas
 
+ARM_JOINTS = tuple(range(16, 24))  # shoulders, elbows, wrists and hands (SMPL joint order)
+LEG_JOINTS = (0, 1, 2, 4, 5, 7, 8, 10, 11)  # pelvis, hips, knees, ankles, feet
+TORSO_JOINTS = (3, 6, 9, 12, 13, 14, 15)  # spine, neck, collars, head
+ARM_FALLOFF = 10.0  # metres of kernel distance per metre beyond the arm's reach
+_YIELD_SOFTNESS = 0.01  # m: how sharply "the legs are nearer than the torso" turns on
+_FAR = 100.0  # m: a distance no query reaches, to leave anchors out of a nearest search
 _KERNEL_REACH = 80.0  # kernel widths: e^−80 ≈ 1.8e-35, a normal float32 (≥ 1.2e-38)
 
 
@@ -97,6 +107,8 @@ class AnchorPrior(torch.nn.Module):
         # would move the sharp kernel's weights by up to 1e-3
         squared = squared_distances(p, a, DIST_EPS).to(points.dtype)
         d = torch.sqrt(squared.clamp_min(DIST_EPS))
+        if self.config.arm_reach is not None:
+            d = d + self._arm_yield(d)
         nearest = d.min(-1, keepdim=True).values
         width = self.config.floor + self.config.spread * nearest
         # softmax(−(d − d_min)/h) = softmax(−d/h): the softmax removes its maximum itself. Anchors
@@ -104,6 +116,21 @@ class AnchorPrior(torch.nn.Module):
         # the subnormal floats, which onnxruntime's exp computes many times slower
         far = torch.minimum(d, nearest + _KERNEL_REACH * width)
         return torch.softmax(far * (-1.0 / width), -1)
+
+    def _arm_yield(self, d: torch.Tensor) -> torch.Tensor:
+        """What each anchor's distance d (B, N, V) gains beyond the arm reach r: ARM_FALLOFF ×
+        (d − r) × its weight on the arm joints × how surely the point's nearest other anchor is the
+        legs' rather than the torso's (a sigmoid of the difference of the two nearest distances over
+        `_YIELD_SOFTNESS`). An arm yields to the legs only: the inside of an arm at the shoulder and
+        the air around a hand raised by the head stay the arm's."""
+        assert self.config.arm_reach is not None
+        w = self.anchor_weights
+        arm = w[:, list(ARM_JOINTS)].sum(-1)
+        away_legs = _FAR * (w[:, list(LEG_JOINTS)].sum(-1) < 0.5).to(d.dtype)
+        away_torso = _FAR * (w[:, list(TORSO_JOINTS)].sum(-1) < 0.5).to(d.dtype)
+        legs_nearer = (d + away_torso).amin(-1) - (d + away_legs).amin(-1)
+        sure = torch.sigmoid(legs_nearer / _YIELD_SOFTNESS)[..., None]
+        return arm * ARM_FALLOFF * torch.relu(d - self.config.arm_reach) * sure
 
     def forward(
         self, points: torch.Tensor, transforms: torch.Tensor, betas: torch.Tensor | None = None

@@ -42,18 +42,24 @@ class PriorConfig:
     """The skinning prior f_w is a residual on: with `anchors` = 0 the body parts' capsules
     (`ngif_train.model.skinning_prior`), otherwise that many posed body vertices
     (`ngif_train.model.anchor_prior`). Its kernel width is `floor` + `spread` · (distance to the
-    nearest capsule or anchor); f_w's residual logits are `residual_bound` · tanh(g / `residual_bound`)."""
+    nearest capsule or anchor); f_w's residual logits are `residual_bound` · tanh(g / `residual_bound`).
+    `arm_reach` (metres, anchors only; None: off): where the legs are nearer than the torso, an
+    arm's anchors claim only the points within that distance, so a dress that a hand hovers over
+    keeps the legs' weights (`ngif_train.model.anchor_prior`)."""
 
     floor: float = 0.005
     spread: float = 0.5
     residual_bound: float = 4.0
     anchors: int = 0
+    arm_reach: float | None = None
 
     def __post_init__(self) -> None:
         if self.floor <= 0 or self.spread < 0 or self.residual_bound <= 0 or self.anchors < 0:
             raise ConfigError(
                 f"skinning prior: need floor > 0, spread ≥ 0, residual_bound > 0, anchors ≥ 0 ({self})"
             )
+        if self.arm_reach is not None and (self.arm_reach <= 0 or not self.anchors):
+            raise ConfigError(f"skinning prior: arm_reach needs anchors and a reach > 0 ({self})")
 
 
 @dataclass(frozen=True)
