@@ -7,6 +7,7 @@ import trimesh
 
 from ngif_train.body.mannequin import load_mannequin
 from ngif_train.body.skeleton import Skeleton
+from ngif_train.body.smpl_tree import JOINT_NAMES
 from ngif_train.model.affine import repose, unpose
 from ngif_train.model.anchor_prior import ARM_JOINTS, LEG_JOINTS, AnchorPrior, farthest_points
 from ngif_train.model.config import ConfigError, ModelConfig, NetConfig, PriorConfig
@@ -137,9 +138,9 @@ def _around_the_hands(
     """Points (1, M, 3) around the `hands` (joints) 5–9 cm from the arms' skin and nearer (within
     15 cm) the skin of the joints `nearer` than any other."""
     torch.manual_seed(0)
-    hands = np.flatnonzero(np.isin(body.weights.argmax(1), hands))[::4]
-    around = posed[0, hands].repeat(20, 1) + 0.1 * torch.randn(20 * len(hands), 3)
     part = body.weights.argmax(1)
+    hands = np.flatnonzero(np.isin(part, hands))[::4]
+    around = posed[0, hands].repeat(20, 1) + 0.1 * torch.randn(20 * len(hands), 3)
     arms, near = np.isin(part, ARM_JOINTS), np.isin(part, nearer)
     to_arm = torch.cdist(around, posed[0, arms]).min(-1).values
     to_near = torch.cdist(around, posed[0, near]).min(-1).values
@@ -166,7 +167,8 @@ def test_with_an_arm_reach_a_hand_yields_the_dress_beside_it_to_the_legs(body, p
     assert arm_share(prior, lap, transforms).median() > 0.5  # carried off with the hand
     assert arm_share(reach, lap, transforms).median() < 0.01
     posed, transforms = _posed_body(body, "Wave")
-    head = _around_the_hands(body, posed, (15,), hands=(21, 23))  # the raised right hand, the head
+    raised = tuple(JOINT_NAMES.index(n) for n in ("right_wrist", "right_hand"))
+    head = _around_the_hands(body, posed, (JOINT_NAMES.index("head"),), hands=raised)
     assert (arm_share(reach, head, transforms) - arm_share(prior, head, transforms)).abs().max() < 1e-3
     for preset in ("Sit", "Wave", "Walk"):  # on the skin, the reach changes nothing
         posed, transforms = _posed_body(body, preset)

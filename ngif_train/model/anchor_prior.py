@@ -25,15 +25,21 @@ fitted over the training bodies (`shape_fit`), and moves the anchors with the qu
 import numpy as np
 import torch
 
-from ngif_train.body.smpl_tree import NUM_BETAS, NUM_JOINTS
+from ngif_train.body.smpl_tree import JOINT_NAMES, NUM_BETAS, NUM_JOINTS
 from ngif_train.model.affine import repose
 from ngif_train.model.config import PriorConfig
 from ngif_train.model.features import DIST_EPS, squared_distances
 from ngif_train.model.shape_fit import fit_linear_in_betas
 
-ARM_JOINTS = tuple(range(16, 24))  # shoulders, elbows, wrists and hands (SMPL joint order)
-LEG_JOINTS = (0, 1, 2, 4, 5, 7, 8, 10, 11)  # pelvis, hips, knees, ankles, feet
-TORSO_JOINTS = (3, 6, 9, 12, 13, 14, 15)  # spine, neck, collars, head
+
+def _joints(*kinds: str) -> tuple[int, ...]:
+    """Indices of the SMPL joints whose name ends in one of `kinds` (both sides)."""
+    return tuple(i for i, name in enumerate(JOINT_NAMES) if name.split("_")[-1] in kinds)
+
+
+ARM_JOINTS = _joints("shoulder", "elbow", "wrist", "hand")
+LEG_JOINTS = _joints("pelvis", "hip", "knee", "ankle", "foot")
+TORSO_JOINTS = tuple(sorted(set(range(NUM_JOINTS)) - set(ARM_JOINTS) - set(LEG_JOINTS)))  # spine to head
 ARM_FALLOFF = 10.0  # metres of kernel distance per metre beyond the arm's reach
 _YIELD_SOFTNESS = 0.01  # m: how sharply "the legs are nearer than the torso" turns on
 _FAR = 100.0  # m: a distance no query reaches, to leave anchors out of a nearest search
