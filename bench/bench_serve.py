@@ -147,6 +147,7 @@ def minimum_queries(model: Path, device: str, resolution: int, dense: bool) -> N
             return runtime.sdf(body, points, lambda: None)
 
         field = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz)
+        whole = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz, phased=False)
         minimum, note = crossed_corners(field.values), ""
         if dense:
             values = plan.dense(sdf)
@@ -163,6 +164,7 @@ def minimum_queries(model: Path, device: str, resolution: int, dense: bool) -> N
         print(
             f"    {name:8s} {field.queries:9,} queries  minimum {minimum:9,}  {field.queries / minimum:5.2f}×"
             f"   per level {field.queries_per_level}{note}"
+            f"   (every child's corners at once: {whole.queries / minimum:4.2f}×)"
         )
 
 

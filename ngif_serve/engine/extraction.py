@@ -12,6 +12,10 @@ of 2 and more near their small spurious fragments, which a bound of 1 would miss
 closed over the surface: any cell face with a sign change brings in the cell beyond it, until
 none is missing, so each surface component found is found whole. Those cells go to marching
 cubes; every node of them is evaluated, and no other.
+Above the finest level a child's corners are evaluated in phases (``phased``): its parent's centre,
+then the parent's face centres, then its edge midpoints; after each phase a child goes no further
+when its known corners already cull every one of its octants at the next level. Such a child adds
+no cell there, so the cells meshed and their values are those of evaluating every corner at once.
 ``lipschitz=0, fine_lipschitz=0, close=False`` is the sign-change-only rule (misses thin parts).
 """
 
@@ -67,16 +71,22 @@ class _Sampler:
         """The 8 corner values [8,M] of cells [M,3] (in stride units), evaluating missing nodes.
         Corner-major: each per-cell reduction over the corners runs on 8 contiguous rows (many
         times faster in numpy than along the short last axis of [M,8])."""
-        base = _linear(cells * stride, self.steps)
-        lin = ((CORNERS * stride) @ self.steps)[:, None] + base[None, :]
+        lin = self.corner_nodes(cells, stride)
         if evaluate:
-            flat = lin.reshape(-1)
-            todo = _distinct(flat[np.isnan(self.flat[flat])], self.scratch)
-            if todo.size:
-                index = np.stack(np.unravel_index(todo, self.plan.node_shape), axis=-1)
-                self.flat[todo] = self.sdf(self.plan.points(index))
-            self.queries_per_level[-1] += int(todo.size)
+            self.evaluate(lin.reshape(-1))
         return self.flat[lin]
+
+    def corner_nodes(self, cells: np.ndarray, stride: int) -> np.ndarray:
+        """Linear node indices [8,M] of the corners of cells [M,3] (in stride units)."""
+        return ((CORNERS * stride) @ self.steps)[:, None] + _linear(cells * stride, self.steps)[None, :]
+
+    def evaluate(self, lin: np.ndarray) -> None:
+        """Evaluate the nodes ``lin`` (linear indices, repeats allowed) not evaluated yet."""
+        todo = _distinct(lin[np.isnan(self.flat[lin])], self.scratch)
+        if todo.size:
+            index = np.stack(np.unravel_index(todo, self.plan.node_shape), axis=-1)
+            self.flat[todo] = self.sdf(self.plan.points(index))
+        self.queries_per_level[-1] += int(todo.size)
 
 
 def _linear(index: np.ndarray, steps: np.ndarray) -> np.ndarray:
@@ -105,6 +115,42 @@ def _child_reach() -> np.ndarray:
 
 
 CHILD_REACH = _child_reach()
+# [o, c]: axes on which corner c of the child in octant o is not the parent's: 0 the parent's own
+# corner, 1 an edge midpoint, 2 a face centre, 3 the parent's centre
+PARENT_OFFSET = (CORNERS[:, None, :] != CORNERS[None, :, :]).sum(-1)
+
+
+def _reach(bound: float, stride: int, voxel: float) -> np.ndarray:
+    """[o, c]: ``bound`` × the farthest distance (metres) from parent corner ``c`` to a point of
+    octant ``o``, children of ``stride`` (float32 one ulp up: never tighter)."""
+    return np.nextafter((bound * stride * voxel * CHILD_REACH).astype(np.float32), np.inf)
+
+
+def _held(distance: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """[o, M]: octant o of cells with corner distances ``distance`` [8,M] (NaN: not evaluated) may
+    hold surface: no known corner c is farther from it than ``reach`` [o, c] allows."""
+    held = np.ones((8, distance.shape[1]), dtype=bool)
+    for c in range(8):
+        held &= ~(distance[c][None, :] > reach[:, c, None])
+    return held
+
+
+def _phased_corners(
+    sampler: _Sampler, children: np.ndarray, octants: np.ndarray, stride: int, reach: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The children [M,3] (in ``stride`` units; ``octants`` [M], each one's index in CORNERS) whose
+    octants the next level may keep (``reach`` [o, c] at the next level's bound), and their corner
+    values [8,M']. Corners are evaluated parent centre first, then face centres, then edge
+    midpoints (the parent's own corners are known), dropping after each phase the children whose
+    known corners cull every octant."""
+    lin = sampler.corner_nodes(children, stride)
+    alive = np.arange(len(children))
+    for offset in (3, 2, 1):
+        cell, corner = np.nonzero(PARENT_OFFSET[octants[alive]] == offset)
+        sampler.evaluate(lin[corner, alive[cell]])
+        if offset > 1:
+            alive = alive[_held(np.abs(sampler.flat[lin[:, alive]]), reach).any(axis=0)]
+    return children[alive], sampler.flat[lin[:, alive]]
 
 
 def _dilate(cells: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
@@ -168,8 +214,10 @@ def sample_sdf(
     fine_lipschitz: float | None = None,
     close: bool = True,
     steep_slope: float = STEEP_SLOPE,
+    phased: bool = True,
 ) -> SampledField:
-    """Sample ``sdf`` at every node of every cell the surface may cross (see module docstring)."""
+    """Sample ``sdf`` at every node of every cell the surface may cross (see module docstring);
+    ``phased=False`` evaluates every child's corners at once (the same mesh, more queries)."""
     sampler = _Sampler(plan, sdf)
     sampler.begin_level()
     stride = plan.coarse_stride
@@ -191,16 +239,22 @@ def sample_sdf(
         distance = np.abs(corners)
         for value in np.unique(bound[bound > 0]):  # at most two distinct bounds
             # Octant o of a parent can hold surface only if every parent corner c is within
-            # L · (farthest distance from c to the octant) of it. (float32 one ulp up: never tighter)
-            reach = np.nextafter((value * stride * plan.voxel * CHILD_REACH).astype(np.float32), np.inf)
+            # L · (farthest distance from c to the octant) of it.
             parents = bound == value
-            near = distance[:, parents]
-            held = np.ones((8, len(near[0])), dtype=bool)
-            for c in range(8):
-                held &= near[c][None, :] <= reach[:, c, None]
-            keep[:, parents] = held
+            keep[:, parents] = _held(distance[:, parents], _reach(value, stride, plan.voxel))
+        octants = np.broadcast_to(np.arange(8)[:, None], keep.shape)[keep]
         children = children[keep]
-        corners = sampler.corners(children, stride)
+        # the bounds the next level may cull these children's octants with (0 culls nothing)
+        next_bounds = (
+            (fine_lipschitz, max(lipschitz, fine_lipschitz))
+            if stride == 2 and fine_lipschitz is not None
+            else (lipschitz,)
+        )
+        if phased and stride > 1 and min(next_bounds) > 0:
+            reach = _reach(max(next_bounds), stride // 2, plan.voxel)
+            children, corners = _phased_corners(sampler, children, octants, stride, reach)
+        else:
+            corners = sampler.corners(children, stride)
         if stride == 1:
             cells = _close_surface(sampler, children, corners) if close else children
         else:

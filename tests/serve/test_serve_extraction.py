@@ -119,6 +119,52 @@ def test_queries_vs_dense_at_256(runtime: ModelRuntime) -> None:
     assert max(plan.cells) == 256
 
 
+def test_phased_corners_mesh_the_same_cells_with_fewer_queries(runtime: ModelRuntime) -> None:
+    """Evaluating the coarse levels' corners in phases skips only children that add no cell below:
+    the cells meshed, their values and the mesh are those of evaluating every corner at once, from
+    a subset of its nodes, on the fake body and on a field with a steep speck."""
+
+    def speck(p: np.ndarray) -> np.ndarray:
+        sphere = np.linalg.norm(p, axis=1) - 0.2
+        return np.minimum(sphere, 3.0 * (np.linalg.norm(p - np.array([0.31, 0.013, 0.007]), axis=1) - 0.008))
+
+    body = Body.of(POSES["t_pose"], [0.0] * 10, [0.0] * 3)
+    cases = [
+        (plan_for(runtime, body, 256), field_fn(runtime, body)),
+        (
+            plan_grid(np.array([[-0.3, -0.3, -0.3], [0.3, 0.3, 0.3]]), 0.1, 128),
+            lambda p: speck(p).astype(np.float32),
+        ),
+    ]
+    settings = Settings()
+    for plan, sdf in cases:
+        phased, whole = (
+            sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz, phased=flag)
+            for flag in (True, False)
+        )
+        np.testing.assert_array_equal(phased.cell_mask, whole.cell_mask)
+        meshed = _corner_nodes(whole.cell_mask)  # equal but for the last bits of a batched evaluation
+        np.testing.assert_allclose(
+            phased.values.reshape(-1)[meshed], whole.values.reshape(-1)[meshed], atol=1e-6
+        )
+        a, b = (extract_mesh(plan, f.values, f.cell_mask) for f in (phased, whole))
+        np.testing.assert_array_equal(a.faces, b.faces)
+        assert not (~np.isnan(phased.values) & np.isnan(whole.values)).any()  # a subset of its nodes
+        coarse = [sum(f.queries_per_level[1:-1]) for f in (phased, whole)]  # below the top, above the finest
+        assert coarse[0] < 0.9 * coarse[1]
+        assert phased.queries < whole.queries
+        assert phased.queries_per_level[0] == whole.queries_per_level[0]  # the top level is whole
+
+
+def _corner_nodes(cell_mask: np.ndarray) -> np.ndarray:
+    """Linear indices of every corner of the cells ``cell_mask`` marks (at their far corner)."""
+    far = np.argwhere(cell_mask)
+    corners = (
+        far[None, :, :] - np.array([(i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)])[:, None, :]
+    )
+    return np.ravel_multi_index(corners.reshape(-1, 3).T, cell_mask.shape)
+
+
 @pytest.mark.slow
 def test_sparse_equals_dense_at_256(runtime: ModelRuntime) -> None:
     body = Body.of(POSES["walk"], [0.0] * 10, [0.0] * 3)
