@@ -107,16 +107,17 @@ class Meshing:
         with timer.stage("joints"):
             joints = runtime.joints(body)
         plan = plan_grid(joints, runtime.info.bounds_margin, self.resolution)
+        bound = runtime.bind(body)
 
         def sdf(points: np.ndarray) -> np.ndarray:
             start = time.perf_counter()
             try:
-                return runtime.sdf(body, points, deadline.check)
+                return bound.sdf(points, deadline.check)
             finally:
                 timer.add("grid_net", time.perf_counter() - start)
 
         def network(vertices: np.ndarray) -> np.ndarray:
-            return runtime.normals(body, vertices, deadline.check)
+            return bound.normals(vertices, deadline.check)
 
         surface = extract(
             plan,

@@ -115,19 +115,30 @@ class ModelRuntime:
         """Posed joints [24,3] (world metres)."""
         return self.joints_graph.run(body, np.zeros((1, 3), np.float32))["joints"]
 
-    def _chunked(
-        self, session: GraphSession, name: str, body: Body, points: np.ndarray, check: Callable[[], None]
+    def bind(self, body: Body) -> BoundBody:
+        """``body`` with its pose stages run once, for any number of point sets (one request)."""
+        return BoundBody(self, body)
+
+    def chunked(
+        self,
+        session: GraphSession,
+        name: str,
+        inputs: dict[str, np.ndarray],
+        points: np.ndarray,
+        check: Callable[[], None],
     ) -> np.ndarray:
-        """Run ``session`` on non-empty ``points`` in chunks (one per thread at least, of
-        ``MIN_SPLIT`` points at least) and return output ``name``; the first failing chunk's error
-        is raised and the chunks not yet begun are cancelled. One chunk runs on the caller's thread."""
-        size = min(self.chunk_points, max(-(-len(points) // self.threads), MIN_SPLIT))
-        bound = session.bind(body)
+        """Run ``session``'s point stage (``inputs`` from its ``bind``) on non-empty
+        ``points`` in chunks and return output ``name``; the first failing chunk's error is raised
+        and the chunks not yet begun are cancelled. The chunks are as many as whole rounds of one
+        per thread at most ``chunk_points`` long need, of equal length (``MIN_SPLIT`` at least), so
+        no round runs one short chunk alone; one chunk runs on the caller's thread."""
+        rounds = max(-(-len(points) // (self.threads * self.chunk_points)), 1)
+        size = max(-(-len(points) // (rounds * self.threads)), MIN_SPLIT)
 
         def run(start: int) -> np.ndarray:
             check()
             chunk = np.ascontiguousarray(points[start : start + size])
-            out = session.run_bound(bound, chunk)[name]
+            out = session.run_bound(inputs, chunk)[name]
             self.count(name, len(chunk))
             return out
 
@@ -137,14 +148,12 @@ class ModelRuntime:
 
     def sdf(self, body: Body, points: np.ndarray, check: Callable[[], None]) -> np.ndarray:
         """Signed distance [M] at world points [M,3], from the SDF-only graph."""
-        return self._chunked(self.sdf_graph, "sdf", body, points, check)
+        return self.bind(body).sdf(points, check)
 
     def normals(self, body: Body, points: np.ndarray, check: Callable[[], None]) -> np.ndarray:
         """Network normals [M,3] at world points (the graph without the SDF-only part); only for a
         model with ``info.network_normals``."""
-        if self.normals_graph is None:
-            raise ValueError(f"{self.info.path}: the graph has no normals output")
-        return self._chunked(self.normals_graph, "normals", body, points, check)
+        return self.bind(body).normals(points, check)
 
     def outputs(self, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """SDF (and network normals, where the graph has them) at ``feeds["points"]`` for the body in
@@ -155,6 +164,33 @@ class ModelRuntime:
         if self.info.network_normals:
             out["normals"] = self.normals(body, points, _unbounded)
         return out
+
+
+class BoundBody:
+    """One body on a ``ModelRuntime``: each graph's pose stage runs once, at its first use (for the
+    multi-shape model's pose burial, a 2048² product: ≈ 11 ms), not once per point set."""
+
+    def __init__(self, runtime: ModelRuntime, body: Body) -> None:
+        self.runtime = runtime
+        self.body = body
+        self._inputs: dict[str, dict[str, np.ndarray]] = {}
+
+    def _run(
+        self, name: str, session: GraphSession, points: np.ndarray, check: Callable[[], None]
+    ) -> np.ndarray:
+        if name not in self._inputs:
+            self._inputs[name] = session.bind(self.body)
+        return self.runtime.chunked(session, name, self._inputs[name], points, check)
+
+    def sdf(self, points: np.ndarray, check: Callable[[], None]) -> np.ndarray:
+        """Signed distance [M] at world points [M,3] (``ModelRuntime.sdf``)."""
+        return self._run("sdf", self.runtime.sdf_graph, points, check)
+
+    def normals(self, points: np.ndarray, check: Callable[[], None]) -> np.ndarray:
+        """Network normals [M,3] at world points (``ModelRuntime.normals``)."""
+        if self.runtime.normals_graph is None:
+            raise ValueError(f"{self.runtime.info.path}: the graph has no normals output")
+        return self._run("normals", self.runtime.normals_graph, points, check)
 
 
 def load_runtime(

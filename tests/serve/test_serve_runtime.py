@@ -58,6 +58,37 @@ def test_the_pose_stage_runs_once_per_call_not_per_chunk(
         assert len(runs) == 1
 
 
+def test_a_bound_body_runs_each_pose_stage_once_for_all_its_calls(
+    runtime: ModelRuntime, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    runs: list[str] = []
+    for name, session in (("sdf", runtime.sdf_graph), ("normals", runtime.normals_graph)):
+        assert session is not None and session.pose_graph is not None
+        run = session.pose_graph.run
+        monkeypatch.setattr(
+            session.pose_graph, "run", lambda feeds, run=run, name=name: runs.append(name) or run(feeds)
+        )
+    bound = runtime.bind(BODY)
+    for n in (3 * MIN_SPLIT, 100, 5 * MIN_SPLIT):  # the levels of one grid, then its vertices
+        np.testing.assert_array_equal(
+            bound.sdf(points(n), lambda: None), runtime.sdf(BODY, points(n), lambda: None)
+        )
+    bound.normals(points(200), lambda: None)
+    bound.normals(points(300), lambda: None)
+    assert runs.count("normals") == 1 and runs.count("sdf") == 1 + 3  # once bound, once per unbound call
+
+
+def test_chunks_fill_whole_rounds_evenly(fake_model: Path) -> None:
+    """No round of chunks runs one short chunk alone: 2 rounds of 2 workers, 4 chunks of one length."""
+    model, info = read_model(fake_model)
+    sizes: list[int] = []
+    runtime = ModelRuntime(
+        model, info, threads=2, chunk_points=4 * MIN_SPLIT, count=lambda _, n: sizes.append(n)
+    )
+    runtime.sdf(BODY, points(2 * 4 * MIN_SPLIT + 300), lambda: None)
+    assert len(sizes) == 4 and max(sizes) - min(sizes) < 4 and max(sizes) <= 4 * MIN_SPLIT
+
+
 def test_a_small_set_runs_on_the_callers_thread(runtime: ModelRuntime) -> None:
     threads: list[str] = []
     runtime.sdf(BODY, points(MIN_SPLIT), lambda: threads.append(threading.current_thread().name))
