@@ -122,7 +122,7 @@ PARENT_OFFSET = (CORNERS[:, None, :] != CORNERS[None, :, :]).sum(-1)
 
 def _reach(bound: float, stride: int, voxel: float) -> np.ndarray:
     """[o, c]: ``bound`` × the farthest distance (metres) from parent corner ``c`` to a point of
-    octant ``o``, children of ``stride`` (float32 one ulp up: never tighter)."""
+    its octant ``o``, a child cell of ``stride`` voxels (float32 one ulp up: never tighter)."""
     return np.nextafter((bound * stride * voxel * CHILD_REACH).astype(np.float32), np.inf)
 
 
