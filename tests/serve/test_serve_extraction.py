@@ -15,7 +15,7 @@ import trimesh
 from fake_model import POSES
 
 from ngif_serve.api.settings import Settings
-from ngif_serve.engine.extraction import crossed_corners, sample_sdf
+from ngif_serve.engine.extraction import CORNERS, crossed_corners, sample_sdf
 from ngif_serve.engine.grid import GridPlan, plan_grid
 from ngif_serve.engine.meshing import EmptySurfaceError, Mesh, extract_mesh
 from ngif_serve.engine.model_file import read_model
@@ -159,9 +159,7 @@ def test_phased_corners_mesh_the_same_cells_with_fewer_queries(runtime: ModelRun
 def _corner_nodes(cell_mask: np.ndarray) -> np.ndarray:
     """Linear indices of every corner of the cells ``cell_mask`` marks (at their far corner)."""
     far = np.argwhere(cell_mask)
-    corners = (
-        far[None, :, :] - np.array([(i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)])[:, None, :]
-    )
+    corners = far[None, :, :] - CORNERS[:, None, :]
     return np.ravel_multi_index(corners.reshape(-1, 3).T, cell_mask.shape)
 
 

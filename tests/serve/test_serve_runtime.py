@@ -46,21 +46,8 @@ def test_chunks_come_back_in_order(runtime: ModelRuntime, fake_model: Path) -> N
     )
 
 
-def test_the_pose_stage_runs_once_per_call_not_per_chunk(
-    runtime: ModelRuntime, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    for session, call in ((runtime.sdf_graph, runtime.sdf), (runtime.normals_graph, runtime.normals)):
-        assert session is not None and session.pose_graph is not None
-        stage, runs = session.pose_graph, []
-        run = stage.run
-        monkeypatch.setattr(stage, "run", lambda feeds, run=run, runs=runs: runs.append(1) or run(feeds))
-        call(BODY, points(7 * MIN_SPLIT), lambda: None)  # 7 chunks
-        assert len(runs) == 1
-
-
-def test_a_bound_body_runs_each_pose_stage_once_for_all_its_calls(
-    runtime: ModelRuntime, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def _pose_stage_runs(runtime: ModelRuntime, monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """The names ("sdf", "normals") of the graphs whose pose stage runs, one entry per run, from now on."""
     runs: list[str] = []
     for name, session in (("sdf", runtime.sdf_graph), ("normals", runtime.normals_graph)):
         assert session is not None and session.pose_graph is not None
@@ -68,6 +55,22 @@ def test_a_bound_body_runs_each_pose_stage_once_for_all_its_calls(
         monkeypatch.setattr(
             session.pose_graph, "run", lambda feeds, run=run, name=name: runs.append(name) or run(feeds)
         )
+    return runs
+
+
+def test_the_pose_stage_runs_once_per_call_not_per_chunk(
+    runtime: ModelRuntime, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    runs = _pose_stage_runs(runtime, monkeypatch)
+    for name, call in (("sdf", runtime.sdf), ("normals", runtime.normals)):
+        call(BODY, points(7 * MIN_SPLIT), lambda: None)  # 7 chunks
+        assert runs.count(name) == 1
+
+
+def test_a_bound_body_runs_each_pose_stage_once_for_all_its_calls(
+    runtime: ModelRuntime, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    runs = _pose_stage_runs(runtime, monkeypatch)
     bound = runtime.bind(BODY)
     for n in (3 * MIN_SPLIT, 100, 5 * MIN_SPLIT):  # the levels of one grid, then its vertices
         np.testing.assert_array_equal(
