@@ -18,16 +18,16 @@ class LossWeights:
     """Weights of the loss terms (docs/training.md); a term with weight 0 is not computed.
 
     sdf: L1 between predicted and true signed distance of the SDF samples and of surface points
-    (distance 0); skinning: squared error of f_w's weights on body points, summed over joints;
-    skinning_free: the same on every SDF, surface and box sample against the diffused body weights
-    (`ngif_train.training.diffused_weights`: smooth in the space around the body, so the space between
-    the legs blends both legs and loose clothing un-poses without tearing); canonical: squared
-    distance between body points un-posed with f_w's and with the true weights; unposing: the same
-    distance, not squared (metres): a square spends f_w on the few worst points and lets it move
-    the many that the prior un-poses exactly, the plain distance keeps those; residual: mean
-    square of f_w's residual logits on the skinning prior over every SDF, surface and box sample
-    (keeps the mapping the prior's wherever the data does not ask otherwise); displacement:
-    ‖Δp̄‖²; normals: 1 − nᵀn* on samples with |d*| < `TrainConfig.normal_band`.
+    (distance 0), each sample weighed by `TrainConfig.sdf_falloff`; skinning: squared error of f_w's
+    weights on body points, summed over joints; skinning_free: the same on every SDF, surface and box
+    sample against the diffused body weights (`ngif_train.training.diffused_weights`: smooth in the
+    space around the body, so the space between the legs blends both legs and loose clothing un-poses
+    without tearing); canonical: squared distance between body points un-posed with f_w's and with the
+    true weights; unposing: the same distance, not squared (metres): a square spends f_w on the few
+    worst points and lets it move the many that the prior un-poses exactly, the plain distance keeps
+    those; residual: mean square of f_w's residual logits on the skinning prior over every SDF,
+    surface and box sample (keeps the mapping the prior's wherever the data does not ask otherwise);
+    displacement: ‖Δp̄‖²; normals: 1 − nᵀn* on samples with |d*| < `TrainConfig.normal_band`.
     """
 
     sdf: float = 0.0
@@ -93,6 +93,7 @@ class TrainConfig:
     box_samples: int = 8192  # box points drawn per frame when the data is loaded (0: none)
     exclude_motions: tuple[str, ...] = ()  # training motions of the data left out (each must be one)
     normal_band: float = 0.01  # δ (m): the normal loss uses samples with |d*| < δ
+    sdf_falloff: float | None = None  # τ (m): the SDF loss weighs a sample min(1, τ/|d*|) (None: 1)
     bounds_pad: float = 0.05  # m added to the largest excursion of the surface from the joints' box
     checkpoint_every: int = 250
     log_every: int = 10
@@ -154,6 +155,8 @@ def check_config(config: RunConfig) -> None:
             raise ConfigError(f"train.{name} must be ≥ 1")
     if not 0.0 <= t.near_fraction <= 1.0:
         raise ConfigError("train.near_fraction must be in [0, 1]")
+    if t.sdf_falloff is not None and not t.sdf_falloff > 0.0:
+        raise ConfigError("train.sdf_falloff must be > 0 (metres) or null")
 
 
 def load_config(path: Path | None) -> RunConfig:

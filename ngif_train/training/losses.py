@@ -65,7 +65,7 @@ def _point_losses(
         gate=False,
     )
     if w.sdf:
-        terms["sdf"] = (q.sdf - batch.sdf).abs().mean()
+        terms["sdf"] = sdf_l1(q.sdf, batch.sdf, train.sdf_falloff)
     if w.skinning_free:
         terms["skinning_free"] = _diffused_error(q.weights, batch)
     if w.residual:
@@ -78,6 +78,17 @@ def _point_losses(
         band = (batch.sdf.abs() < train.normal_band).to(q.sdf.dtype)
         cosine = (q.normals * batch.normals).sum(-1)
         terms["normals"] = ((1.0 - cosine) * band).sum() / band.sum().clamp_min(1.0)
+
+
+def sdf_l1(predicted: torch.Tensor, true: torch.Tensor, falloff: float | None) -> torch.Tensor:
+    """Mean |d − d*|, or with a `falloff` τ the mean weighed by min(1, τ/|d*|) (normalised by the
+    weights' sum): samples within τ of the surface count fully, farther ones as τ/|d*|, so free space
+    that f_CSDF cannot fit (folds of the un-posing) draws less of its capacity from the surface."""
+    error = (predicted - true).abs()
+    if falloff is None:
+        return error.mean()
+    weight = (falloff / true.abs().clamp_min(falloff)).detach()
+    return (error * weight).sum() / weight.sum()
 
 
 def _square_mean(residual: torch.Tensor | None) -> torch.Tensor:
