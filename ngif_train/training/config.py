@@ -27,9 +27,7 @@ class LossWeights:
     worst points and lets it move the many that the prior un-poses exactly, the plain distance keeps
     those; residual: mean square of f_w's residual logits on the skinning prior over every SDF,
     surface and box sample (keeps the mapping the prior's wherever the data does not ask otherwise);
-    displacement: ‖Δp̄‖²; normals: 1 − nᵀn* on samples with |d*| < `TrainConfig.normal_band`;
-    steepness: mean of max(0, ‖∇d‖ − 1)² over the SDF samples, ∇ in posed space (a true distance
-    has ‖∇d‖ = 1; a small spurious fragment in free space needs a far steeper field).
+    displacement: ‖Δp̄‖²; normals: 1 − nᵀn* on samples with |d*| < `TrainConfig.normal_band`.
     """
 
     sdf: float = 0.0
@@ -40,7 +38,6 @@ class LossWeights:
     residual: float = 0.0
     displacement: float = 0.0
     normals: float = 0.0
-    steepness: float = 0.0
 
     def drives_training(self) -> bool:
         """Whether some term that fits a network has a positive weight (‖Δp̄‖² alone only shrinks)."""

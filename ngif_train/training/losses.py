@@ -16,7 +16,7 @@ def step_losses(
     """Each loss term with a positive weight in `stage`, unweighted, keyed by its name."""
     w = stage.losses
     terms: dict[str, torch.Tensor] = {}
-    if w.sdf or w.normals or w.displacement or w.skinning_free or w.residual or w.steepness:
+    if w.sdf or w.normals or w.displacement or w.skinning_free or w.residual:
         _point_losses(model, batch, stage, train, terms)
     if w.skinning or w.canonical or w.unposing:
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
@@ -46,7 +46,7 @@ def _point_losses(
     model: NeuralGIF, batch: Batch, stage: StageConfig, train: TrainConfig, terms: dict[str, torch.Tensor]
 ) -> None:
     w = stage.losses
-    if not (w.sdf or w.normals or w.displacement or w.steepness):  # f_w alone (stage 1)
+    if not (w.sdf or w.normals or w.displacement):  # f_w alone (stage 1)
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
         weights, residual = model.skinning_weights(batch.points, joints, transforms, batch.betas)
         if w.skinning_free:
@@ -54,9 +54,8 @@ def _point_losses(
         if w.residual:
             terms["residual"] = _square_mean(residual)
         return
-    points = batch.points.detach().requires_grad_(True) if w.steepness else batch.points
     q = model.query(
-        points,
+        batch.points,
         batch.pose,
         batch.betas,
         batch.transl,
@@ -67,9 +66,6 @@ def _point_losses(
     )
     if w.sdf:
         terms["sdf"] = sdf_l1(q.sdf, batch.sdf, train.sdf_falloff)
-    if w.steepness:
-        (gradient,) = torch.autograd.grad(q.sdf.sum(), points, create_graph=True)
-        terms["steepness"] = (torch.linalg.norm(gradient, dim=-1) - 1.0).clamp_min(0.0).square().mean()
     if w.skinning_free:
         terms["skinning_free"] = _diffused_error(q.weights, batch)
     if w.residual:
