@@ -3,12 +3,13 @@
     python scripts/finetune_ab.py MODEL.pt --data data/dress --out runs/ft --steps 3000 \
         --variant ctrl={} --variant f20='{"sdf_falloff": 0.02}'
 
-Each variant continues MODEL.pt's f_CSDF and f_def (its stage 3: SDF and ‖Δp̄‖² losses, f_w
-frozen) for `--steps` steps from the same weights and the same seed, with the model's training
-config overridden by the variant's JSON (fields of `TrainConfig`; its "losses" are added to the
-stage's, e.g. `'{"losses": {"displacement": 0.5}}'`), and writes OUT/NAME/model.pt;
-the data is loaded once. A variant with no override (`{}`) is the control: what the extra steps
-alone do. Score them with one `ngif-eval` (docs/evaluation.md). Minutes per variant where a
+Each variant continues MODEL.pt's last stage that fits f_CSDF (stage 3 of the default recipe:
+f_CSDF and f_def on the SDF and ‖Δp̄‖² losses, f_w frozen), with its networks and losses, for
+`--steps` steps at the `--lr` cosine, from the same weights and the same seed, with the model's
+training config overridden by the variant's JSON (fields of `TrainConfig`; its "losses" are added
+to the stage's, e.g. `'{"losses": {"displacement": 0.5}}'`), and writes OUT/NAME/model.pt; the
+data is loaded once. A variant with no override (`{}`) is the control: what the extra steps alone
+do. Score them with one `ngif-eval` (docs/evaluation.md). Minutes per variant where a
 from-scratch training takes most of an hour.
 """
 
@@ -23,8 +24,8 @@ import torch
 
 from ngif_train.cli_errors import run_cli
 from ngif_train.model.checkpoint import load_checkpoint
-from ngif_train.model.config import ConfigError, from_dict
-from ngif_train.training.config import LossWeights, RunConfig, StageConfig, TrainConfig, check_config
+from ngif_train.model.config import ConfigError, from_dict, to_dict
+from ngif_train.training.config import LossWeights, RunConfig, TrainConfig, check_config
 from ngif_train.training.dataset import TrainingData
 from ngif_train.training.trainer import Trainer
 
@@ -55,11 +56,13 @@ def _main() -> int:
     variants = [_variant(v) for v in args.variant]
     base = load_checkpoint(args.model)
     config = from_dict(RunConfig, base.config, f"{args.model} config")
+    # the model's own last stage that fits f_CSDF (stage 3 of the default recipe), shorter, at a low lr
+    last = [s for s in config.train.stages if "sdf" in s.train and s.losses.sdf][-1]
     runs = []
     for name, fields in variants:
-        losses = from_dict(LossWeights, {"sdf": 1.0, "displacement": 1.0, **fields.pop("losses", {})}, name)
-        stage = StageConfig(
-            "finetune", args.steps, ("sdf", "displacement"), *args.lr, losses, displacement=True
+        losses = from_dict(LossWeights, {**to_dict(last.losses), **fields.pop("losses", {})}, name)
+        stage = dataclasses.replace(
+            last, name="finetune", steps=args.steps, lr=args.lr[0], lr_final=args.lr[1], losses=losses
         )
         raw = {**base.config["train"], "seed": args.seed, **fields}
         train = from_dict(TrainConfig, raw, f"--variant {name}")

@@ -14,6 +14,7 @@ from ngif_train.training.trainer import open_run
 pytestmark = pytest.mark.slow  # trains a model
 
 SCRIPT = Path(__file__).parents[1] / "scripts" / "finetune_ab.py"
+STAGE_3 = ("sdf_net.", "displacement.")  # the parameters of f_CSDF and f_def
 
 
 def _finetune(*args: str) -> subprocess.CompletedProcess:
@@ -38,10 +39,9 @@ def test_variants_continue_f_csdf_and_f_def_from_the_same_weights(tiny_subject: 
     tuned = [dict(c.model.named_parameters()) for c in (ctrl, far)]
     for params in tuned:
         for key, value in params.items():
-            trained = key.startswith(("sdf_net.", "displacement."))
-            assert torch.equal(value, base[key]) != trained, key  # only f_CSDF and f_def move
+            assert torch.equal(value, base[key]) != key.startswith(STAGE_3), key  # only f_CSDF and f_def move
     differ = [k for k in base if not torch.equal(tuned[0][k], tuned[1][k])]
-    assert differ and all(k.startswith(("sdf_net.", "displacement.")) for k in differ)
+    assert differ and all(k.startswith(STAGE_3) for k in differ)
     again = _finetune(*common, "--variant", "ctrl={}")  # nothing is overwritten
     assert again.returncode == 2 and "already holds a model" in again.stderr
     bad = _finetune(*common, "--variant", "x=[1]")
