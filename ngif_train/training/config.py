@@ -94,6 +94,7 @@ class TrainConfig:
     exclude_motions: tuple[str, ...] = ()  # training motions of the data left out (each must be one)
     normal_band: float = 0.01  # δ (m): the normal loss uses samples with |d*| < δ
     sdf_falloff: float | None = None  # τ (m): the SDF loss weighs a sample min(1, τ/|d*|) (None: 1)
+    cache_weights: bool = True  # while f_w is frozen, its weights of each sample computed once
     bounds_pad: float = 0.05  # m added to the largest excursion of the surface from the joints' box
     checkpoint_every: int = 250
     log_every: int = 10

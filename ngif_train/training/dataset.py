@@ -12,6 +12,7 @@ from the surface, which the σ-samples hardly reach, is supervised too (no ghost
 
 Depending on the config, every point also carries the index of its nearest body vertex (the
 blend weights of ablation a) and its diffused body weights (the target of the `skinning_free` loss).
+While f_w is frozen, the query sets may also carry its blend weights (`weight_cache`).
 """
 
 from collections.abc import Sequence
@@ -33,6 +34,7 @@ from ngif_train.training.diffused_weights import DiffusedBody
 from ngif_train.training.nearest_weights import NearestBody
 
 _FK_TOLERANCE = 1e-4  # m: stored joint transforms vs the body's forward kinematics
+QUERY_SETS = ("near", "far", "surface", "box")  # the point sets whose points a step queries
 
 
 @dataclass
@@ -49,6 +51,7 @@ class Batch:
     diffused_weights: torch.Tensor | None  # (B, N, 24) diffused body weights of `points`
     body_points: torch.Tensor  # (B, K, 3)
     body_weights: torch.Tensor  # (B, K, 24)
+    cached_weights: torch.Tensor | None = None  # (B, N, 24) the frozen f_w's weights of `points`
 
 
 @dataclass
@@ -133,6 +136,14 @@ class TrainingData:
         self.bounds_margin = self._surface_excursion() + train.bounds_pad
         if train.box_samples:
             self.sets["box"] = self._box_samples(train.box_samples, train.seed)
+        self.weights_key: str | None = None  # the mapping whose weights the query sets carry
+
+    def drop_weights(self) -> None:
+        """Forget the cached blend weights (`weight_cache`)."""
+        for name in QUERY_SETS:
+            if name in self.sets:
+                self.sets[name].arrays.pop("weights", None)
+        self.weights_key = None
 
     def _roots(self) -> str:
         return ", ".join(str(s.root) for s in self.subjects)
@@ -180,7 +191,7 @@ class TrainingData:
         if not roots or len(set(resolved)) != len(resolved):
             raise DataError("give each subject directory once (at least one)")
         subjects = [SubjectDir(r) for r in roots]
-        frame_ids = _train_frames(subjects, config.train.exclude_motions)
+        frame_ids = train_frames(subjects, config.train.exclude_motions)
         nearest = config.model.skinning is None
         diffused = any(s.losses.skinning_free for s in config.train.stages)
         bodies = [s.read_body() for s in subjects]
@@ -279,12 +290,13 @@ class TrainingData:
             normals=cat("normals"),
             nearest_weights=self.vertex_weights[cat("vertex").long()] if self.nearest else None,
             diffused_weights=cat("diffused").float() if self.diffused else None,
+            cached_weights=cat("weights") if self.weights_key is not None else None,
             body_points=body["points"],
             body_weights=body["weights"],
         )
 
 
-def _train_frames(subjects: Sequence[SubjectDir], exclude: Sequence[str]) -> list[tuple[str, ...]]:
+def train_frames(subjects: Sequence[SubjectDir], exclude: Sequence[str]) -> list[tuple[str, ...]]:
     """The ids of each subject's training frames but those of the motions `exclude`; DataError
     unless every excluded motion is a training motion of some subject and every frame kept has
     prepared samples."""

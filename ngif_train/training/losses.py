@@ -59,7 +59,7 @@ def _point_losses(
         batch.pose,
         batch.betas,
         batch.transl,
-        weights=batch.nearest_weights if model.skinning is None else None,
+        weights=batch.nearest_weights if model.skinning is None else batch.cached_weights,
         displacement=stage.displacement,
         normals=bool(w.normals),
         gate=False,

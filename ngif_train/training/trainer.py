@@ -30,6 +30,7 @@ from ngif_train.training.config import RunConfig, StageConfig, check_config, loa
 from ngif_train.training.dataset import TrainingData
 from ngif_train.training.loss_log import TERMS, LossLog
 from ngif_train.training.losses import step_losses
+from ngif_train.training.weight_cache import fill_weight_cache, uses_cache
 
 CHECKPOINT = "checkpoint.pt"
 MODEL = "model.pt"
@@ -69,7 +70,7 @@ def stage_lr(stage: StageConfig, step_in_stage: int) -> float:
     return stage.lr_final + 0.5 * (stage.lr - stage.lr_final) * (1.0 + math.cos(math.pi * t))
 
 
-def _network(model: NeuralGIF, name: str) -> torch.nn.Module:
+def network(model: NeuralGIF, name: str) -> torch.nn.Module:
     module = {
         "skinning": model.skinning,
         "displacement": model.displacement,
@@ -123,15 +124,21 @@ class Trainer:
             for index, stage in enumerate(stages):
                 end = start + stage.steps
                 if self.step < end:
-                    self._run_stage(index, stage, start, bar)
+                    self._run_stage(index, stage, start, bar, progress)
                 start = end
         finally:
             bar.close()
         self.log.plot()
         return self._save(final=True)
 
-    def _run_stage(self, index: int, stage: StageConfig, start: int, bar: tqdm) -> None:
-        trained = [_network(self.model, name) for name in stage.train]
+    def _run_stage(self, index: int, stage: StageConfig, start: int, bar: tqdm, progress: bool) -> None:
+        tick = time.perf_counter()
+        if uses_cache(self.model, stage, self.config.train):
+            fill_weight_cache(self.model, self.data, progress)
+        else:
+            self.data.drop_weights()
+        self.seconds += time.perf_counter() - tick  # the cache stands in for the steps' own f_w
+        trained = [network(self.model, name) for name in stage.train]
         self.model.requires_grad_(False)
         for module in trained:
             module.requires_grad_(True)
