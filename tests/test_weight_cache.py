@@ -1,6 +1,7 @@
 """The weight cache: a frozen f_w's blend weights of every training sample, computed once, are the
-weights f_w gives the sample; a changed f_w refills it, a stage that trains f_w never reads it,
-and a run with it trains the model a run without it trains."""
+weights f_w gives the sample; a changed f_w refills it, it is filled only where the steps ahead
+draw more points than it holds, a stage that trains f_w never reads it, and a run with it trains
+the model a run without it trains."""
 
 from dataclasses import replace
 from pathlib import Path
@@ -14,7 +15,7 @@ from ngif_train.model.neural_gif import NeuralGIF
 from ngif_train.training.config import LossWeights, StageConfig
 from ngif_train.training.dataset import TrainingData
 from ngif_train.training.trainer import open_run
-from ngif_train.training.weight_cache import fill_weight_cache, uses_cache
+from ngif_train.training.weight_cache import cache_for_stage, fill_weight_cache, pays_off, uses_cache
 
 
 def _model_and_data(subject: Path) -> tuple[NeuralGIF, TrainingData]:
@@ -64,9 +65,30 @@ def test_only_stages_that_leave_f_w_frozen_use_the_cache(tiny_subject: Path) -> 
     assert not uses_cache(model, sdf, replace(train, cache_weights=False))
 
 
+def test_the_cache_is_filled_only_where_the_steps_ahead_draw_more_points(tiny_subject: Path) -> None:
+    model, data = _model_and_data(tiny_subject)
+    train = smoke_config().train
+    points = train.points_per_frame + train.surface_points_per_frame + train.box_points_per_frame
+    per_step = train.frames_per_step * points
+    enough = data.query_points // per_step + 1
+    assert pays_off(enough, train, data) and not pays_off(enough - 1, train, data)
+    cache_for_stage(model, data, enough - 1, train, progress=False)
+    assert data.weights_key is None
+    cache_for_stage(model, data, enough, train, progress=False)
+    assert data.weights_key is not None
+    cache_for_stage(model, data, 0, train, progress=False)  # already filled for this f_w: kept
+    assert data.weights_key is not None
+    with torch.no_grad():
+        model.skinning.mlp.out.bias.add_(0.5)
+    cache_for_stage(model, data, 0, train, progress=False)  # stale and not worth a refill: dropped
+    assert data.weights_key is None
+
+
 @pytest.mark.slow  # trains four models
 def test_runs_with_and_without_the_cache_train_the_same_model(tiny_subject: Path, tmp_path: Path) -> None:
-    base = smoke_config(steps=(5, 10, 10, 5))
+    base = smoke_config(steps=(5, 40, 10, 5))
+    data = TrainingData.load(tiny_subject, base)
+    assert pays_off(40, base.train, data)  # stage 2's 40 frozen steps do use the cache
     # f_w trains again after a cached stage: a stale cache would leave it without a gradient there
     again = StageConfig("both", 10, ("skinning", "sdf"), 2e-3, 2e-4, LossWeights(sdf=1.0))
     runs = {}

@@ -138,6 +138,11 @@ class TrainingData:
             self.sets["box"] = self._box_samples(train.box_samples, train.seed)
         self.weights_key: str | None = None  # the mapping whose weights the query sets carry
 
+    @property
+    def query_points(self) -> int:
+        """How many points the query sets hold (what filling the weight cache evaluates)."""
+        return sum(len(self.frame_ids) * self.sets[n].count for n in QUERY_SETS if n in self.sets)
+
     def drop_weights(self) -> None:
         """Forget the cached blend weights (`weight_cache`)."""
         for name in QUERY_SETS:

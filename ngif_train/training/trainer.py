@@ -30,7 +30,7 @@ from ngif_train.training.config import RunConfig, StageConfig, check_config, loa
 from ngif_train.training.dataset import TrainingData
 from ngif_train.training.loss_log import TERMS, LossLog
 from ngif_train.training.losses import step_losses
-from ngif_train.training.weight_cache import fill_weight_cache, uses_cache
+from ngif_train.training.weight_cache import cache_for_stage, uses_cache
 
 CHECKPOINT = "checkpoint.pt"
 MODEL = "model.pt"
@@ -134,7 +134,8 @@ class Trainer:
     def _run_stage(self, index: int, stage: StageConfig, start: int, bar: tqdm, progress: bool) -> None:
         tick = time.perf_counter()
         if uses_cache(self.model, stage, self.config.train):
-            fill_weight_cache(self.model, self.data, progress)
+            steps_ahead = self._frozen_steps_ahead(index, start)
+            cache_for_stage(self.model, self.data, steps_ahead, self.config.train, progress)
         else:
             self.data.drop_weights()
         self.seconds += time.perf_counter() - tick  # the cache stands in for the steps' own f_w
@@ -189,6 +190,16 @@ class Trainer:
             if self.step % train.checkpoint_every == 0 or self.step == end:
                 self._save(final=False, training={"stage": index, "optimizer": optimizer.state_dict()})
                 self.log.plot()
+
+    def _frozen_steps_ahead(self, index: int, start: int) -> int:
+        """Steps left from stage `index` (which starts at step `start`) to the next stage that
+        trains f_w: the steps one fill of the weight cache serves."""
+        steps = start - self.step
+        for stage in self.config.train.stages[index:]:
+            if not uses_cache(self.model, stage, self.config.train):
+                break
+            steps += stage.steps
+        return steps
 
     def _save(self, final: bool, training: dict[str, Any] | None = None) -> Path:
         info = CheckpointInfo(

@@ -5,8 +5,11 @@ fixed function of the sample and its frame's pose, yet each step would recompute
 skinning prior (the anchor prior's (N × 1024) kernel most of all) took two thirds of a stage-2 step of
 the dress recipe. The cache evaluates them once per sample for every point set a step draws from
 (the SDF samples, the surface points, the box points), keyed by a fingerprint of f_w and the prior;
-a stage that trains f_w drops it, and a changed f_w recomputes it. Cost: 24 float32 per sample
-(the dress library: 53 M samples, 5.1 GB); `train.cache_weights: false` switches it off.
+a stage that trains f_w drops it, and a changed f_w recomputes it. Filling it costs one f_w
+evaluation per sample, a step without it one per drawn point, so it is filled only where the
+frozen steps ahead draw more points than the sets hold (the dress recipe: 129 M draws from 53 M
+samples; a 3000-step fine-tune: 18 M, which the cache would slow). Memory: 24 float32 per sample
+(the dress library: 5.1 GB); `train.cache_weights: false` switches it off.
 """
 
 import hashlib
@@ -31,6 +34,27 @@ def uses_cache(model: NeuralGIF, stage: StageConfig, train: TrainConfig) -> bool
         and "skinning" not in stage.train
         and not stage.losses.residual
     )
+
+
+def pays_off(steps_ahead: int, train: TrainConfig, data: TrainingData) -> bool:
+    """Whether `steps_ahead` steps with f_w frozen draw more points than filling the cache evaluates."""
+    per_step = train.frames_per_step * (
+        train.points_per_frame + train.surface_points_per_frame + train.box_points_per_frame
+    )
+    return steps_ahead * per_step > data.query_points
+
+
+def cache_for_stage(
+    model: NeuralGIF, data: TrainingData, steps_ahead: int, train: TrainConfig, progress: bool = True
+) -> None:
+    """Before a stage that `uses_cache`, with `steps_ahead` frozen steps to go: keep a cache that
+    holds the current f_w's weights, fill one where it pays off, drop it otherwise."""
+    if data.weights_key == mapping_fingerprint(model):
+        return
+    if pays_off(steps_ahead, train, data):
+        fill_weight_cache(model, data, progress)
+    else:
+        data.drop_weights()
 
 
 def mapping_fingerprint(model: NeuralGIF) -> str:
