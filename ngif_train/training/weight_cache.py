@@ -21,7 +21,8 @@ from ngif_train.model.neural_gif import NeuralGIF
 from ngif_train.training.config import StageConfig, TrainConfig
 from ngif_train.training.dataset import QUERY_SETS, TrainingData
 
-_CHUNK = 16384  # points per f_w call while filling the cache
+_CHUNK = 1024  # points per f_w call while filling the cache: the anchor prior's (N × 1024) kernel
+# stays in the CPU's caches (2.5-3x faster per frame than 16 384-point calls, which are memory-bound)
 
 
 def uses_cache(model: NeuralGIF, stage: StageConfig, train: TrainConfig) -> bool:
