@@ -73,10 +73,10 @@ def test_bundled_graph_is_the_checkpoints_export(garment: str) -> None:
 # one twisted draw per family grew a fan of debris beside its hand there (ghost 8.7 %), the bundled
 # one (three draws) does not (docs/evaluation.md).
 HELD_OUT = {
-    ("dress", "test_walk", 0): (1.38, 0.975, 0.23),
-    ("dress", "test_arm_raise", 0): (1.68, 0.970, 0.56),
-    ("dress", "test_lunge", 0): (3.37, 0.943, 1.61),
-    ("dress", "test_walk_twist", 4): (2.04, 0.960, 0.68),
+    ("dress", "test_walk", 0): (1.33, 0.975, 0.27),
+    ("dress", "test_arm_raise", 0): (1.58, 0.973, 0.45),
+    ("dress", "test_lunge", 0): (3.20, 0.943, 1.42),
+    ("dress", "test_walk_twist", 4): (1.96, 0.962, 0.58),
     ("tight", "test_walk", 0): (0.71, 0.986, 0.00),
     ("tight", "test_arm_raise", 0): (1.02, 0.981, 0.30),
     ("tight", "test_lunge", 0): (0.79, 0.981, 0.01),
