@@ -7,7 +7,7 @@ the dress recipe. The cache evaluates them once per sample for every point set a
 (the SDF samples, the surface points, the box points), keyed by a fingerprint of f_w and the prior;
 a stage that trains f_w drops it, and a changed f_w recomputes it. Filling it costs one f_w
 evaluation per sample, a step without it one per drawn point, so it is filled only where the
-frozen steps ahead draw more points than the sets hold (the dress recipe: 129 M draws from 53 M
+frozen steps ahead draw more points than the sets hold (the dress recipe: 154 M draws from 53 M
 samples; a 3000-step fine-tune: 18 M, which the cache would slow). Memory: 24 float32 per sample
 (the dress library: 5.1 GB); `train.cache_weights: false` switches it off.
 """
