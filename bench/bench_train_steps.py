@@ -25,8 +25,7 @@ from ngif_train.model.config import from_dict
 from ngif_train.model.neural_gif import NeuralGIF
 from ngif_train.training.config import RunConfig, StageConfig
 from ngif_train.training.dataset import TrainingData, train_frames
-from ngif_train.training.losses import step_losses
-from ngif_train.training.trainer import network
+from ngif_train.training.trainer import stage_loss, stage_optimizer
 from ngif_train.training.weight_cache import fill_weight_cache, uses_cache
 
 BLOCK = 10  # steps per timed block
@@ -35,12 +34,7 @@ BLOCK = 10  # steps per timed block
 def _step_timer(model: NeuralGIF, data: TrainingData, config: RunConfig, stage: StageConfig):
     """A function running one training step of `stage` (cached weights or not) and returning its
     seconds."""
-    model.requires_grad_(False)
-    trained = [network(model, name) for name in stage.train]
-    for module in trained:
-        module.requires_grad_(True)
-    optimizer = torch.optim.Adam([p for m in trained for p in m.parameters()], lr=stage.lr_final)
-    weights = {k: getattr(stage.losses, k) for k in stage.losses.__dataclass_fields__}
+    optimizer = stage_optimizer(model, stage)
     generator = torch.Generator().manual_seed(0)
 
     def step(cached: bool) -> float:
@@ -48,8 +42,7 @@ def _step_timer(model: NeuralGIF, data: TrainingData, config: RunConfig, stage: 
         batch = data.sample(config, generator)
         if not cached:
             batch = dataclasses.replace(batch, cached_weights=None)
-        terms = step_losses(model, batch, stage, config.train)
-        loss = sum(weights[k] * v for k, v in terms.items())
+        loss, _ = stage_loss(model, batch, stage, config.train)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()

@@ -26,9 +26,9 @@ from ngif_train.errors import NgifError
 from ngif_train.model.checkpoint import Checkpoint, CheckpointInfo, load_checkpoint, save_checkpoint
 from ngif_train.model.config import from_dict, to_dict
 from ngif_train.model.neural_gif import NeuralGIF
-from ngif_train.training.config import RunConfig, StageConfig, check_config, load_config
-from ngif_train.training.dataset import TrainingData
-from ngif_train.training.loss_log import TERMS, LossLog
+from ngif_train.training.config import RunConfig, StageConfig, TrainConfig, check_config, load_config
+from ngif_train.training.dataset import Batch, TrainingData
+from ngif_train.training.loss_log import LossLog
 from ngif_train.training.losses import step_losses
 from ngif_train.training.weight_cache import cache_for_stage, uses_cache
 
@@ -70,7 +70,7 @@ def stage_lr(stage: StageConfig, step_in_stage: int) -> float:
     return stage.lr_final + 0.5 * (stage.lr - stage.lr_final) * (1.0 + math.cos(math.pi * t))
 
 
-def network(model: NeuralGIF, name: str) -> torch.nn.Module:
+def _network(model: NeuralGIF, name: str) -> torch.nn.Module:
     module = {
         "skinning": model.skinning,
         "displacement": model.displacement,
@@ -80,6 +80,25 @@ def network(model: NeuralGIF, name: str) -> torch.nn.Module:
     }[name]
     assert module is not None  # check_config guarantees it
     return module
+
+
+def stage_optimizer(model: NeuralGIF, stage: StageConfig) -> torch.optim.Adam:
+    """Freeze `model` but the networks `stage` trains; a fresh Adam over theirs at the stage's lr."""
+    trained = [_network(model, name) for name in stage.train]
+    model.requires_grad_(False)
+    for module in trained:
+        module.requires_grad_(True)
+    return torch.optim.Adam([p for module in trained for p in module.parameters()], lr=stage.lr)
+
+
+def stage_loss(
+    model: NeuralGIF, batch: Batch, stage: StageConfig, train: TrainConfig
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """One batch's loss under `stage`'s weights, and its unweighted terms."""
+    terms = step_losses(model, batch, stage, train)
+    loss = sum(getattr(stage.losses, k) * v for k, v in terms.items())
+    assert isinstance(loss, torch.Tensor)
+    return loss, terms
 
 
 class Trainer:
@@ -139,16 +158,10 @@ class Trainer:
         else:
             self.data.drop_weights()
         self.seconds += time.perf_counter() - tick  # the cache stands in for the steps' own f_w
-        trained = [network(self.model, name) for name in stage.train]
-        self.model.requires_grad_(False)
-        for module in trained:
-            module.requires_grad_(True)
-        params = [p for module in trained for p in module.parameters()]
-        optimizer = torch.optim.Adam(params, lr=stage.lr)
+        optimizer = stage_optimizer(self.model, stage)
         if self.optimizer_state is not None and self.optimizer_state[0] == index and self.step > start:
             optimizer.load_state_dict(self.optimizer_state[1])
         self.optimizer_state = None
-        weights = {k: getattr(stage.losses, k) for k in TERMS if getattr(stage.losses, k)}
         tracker = _Progress(sums={})
         train = self.config.train
         end = start + stage.steps
@@ -158,9 +171,7 @@ class Trainer:
             for group in optimizer.param_groups:
                 group["lr"] = lr
             batch = self.data.sample(self.config, self.generator)
-            terms = step_losses(self.model, batch, stage, train)
-            loss = sum(weights[k] * v for k, v in terms.items())
-            assert isinstance(loss, torch.Tensor)
+            loss, terms = stage_loss(self.model, batch, stage, train)
             if not torch.isfinite(loss):
                 values = ", ".join(f"{k}={v.item():.3g}" for k, v in terms.items())
                 raise TrainingError(
