@@ -1,13 +1,14 @@
 """Side-by-side fine-tunes of a trained model: a cheap A/B of a training setting.
 
     python scripts/finetune_ab.py MODEL.pt --data data/dress --out runs/ft --steps 3000 \
-        --variant ctrl={} --variant f20='{"sdf_falloff": 0.02}'
+        --variant ctrl={} --variant f05c='{"sdf_falloff": 0.005, "losses": {"sdf_clamped": 1.0}}'
 
 Each variant continues MODEL.pt's last stage that fits f_CSDF (stage 3 of the default recipe:
 f_CSDF and f_def on the SDF and ‖Δp̄‖² losses, f_w frozen), with its networks and losses, for
 `--steps` steps at the `--lr` cosine, from the same weights and the same seed, with the model's
-training config overridden by the variant's JSON (fields of `TrainConfig`; its "losses" are added
-to the stage's, e.g. `'{"losses": {"displacement": 0.5}}'`), and writes OUT/NAME/model.pt; the
+training config overridden by the variant's JSON (fields of `StageConfig` replace the stage's, its
+"losses" are added to the stage's, e.g. `'{"losses": {"displacement": 0.5}}'`, other fields are
+`TrainConfig`'s), and writes OUT/NAME/model.pt; the
 data is loaded once. A variant with no override (`{}`) is the control: what the extra steps alone
 do. Score them with one `ngif-eval` (docs/evaluation.md). Minutes per variant where a
 from-scratch training takes most of an hour.
@@ -25,9 +26,12 @@ import torch
 from ngif_train.cli_errors import run_cli
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.model.config import ConfigError, from_dict, to_dict
-from ngif_train.training.config import LossWeights, RunConfig, TrainConfig, check_config
+from ngif_train.training.config import LossWeights, RunConfig, StageConfig, TrainConfig, check_config
 from ngif_train.training.dataset import TrainingData
 from ngif_train.training.trainer import Trainer
+
+# a variant's fields that set the fine-tuned stage (the rest are `TrainConfig`'s)
+_STAGE_FIELDS = set(StageConfig.__dataclass_fields__) - {"name", "steps", "lr", "lr_final", "losses"}
 
 
 def _variant(text: str) -> tuple[str, dict]:
@@ -61,9 +65,10 @@ def _main() -> int:
     runs = []
     for name, fields in variants:
         losses = from_dict(LossWeights, {**to_dict(last.losses), **fields.pop("losses", {})}, name)
-        stage = dataclasses.replace(
-            last, name="finetune", steps=args.steps, lr=args.lr[0], lr_final=args.lr[1], losses=losses
-        )
+        own = {k: fields.pop(k) for k in list(fields) if k in _STAGE_FIELDS}
+        schedule = {"name": "finetune", "steps": args.steps, "lr": args.lr[0], "lr_final": args.lr[1]}
+        raw_stage = {**to_dict(last), **schedule, **own, "losses": to_dict(losses)}
+        stage = from_dict(StageConfig, raw_stage, f"--variant {name}")
         raw = {**base.config["train"], "seed": args.seed, **fields}
         train = from_dict(TrainConfig, raw, f"--variant {name}")
         run = dataclasses.replace(config, train=dataclasses.replace(train, stages=(stage,)))

@@ -32,7 +32,8 @@ def test_variants_continue_f_csdf_and_f_def_from_the_same_weights(tiny_subject: 
     assert done.returncode == 0, done.stderr
     base = dict(load_checkpoint(base_path).model.named_parameters())
     ctrl, far = (load_checkpoint(out / name / "model.pt") for name in ("ctrl", "far"))
-    assert ctrl.config["train"]["sdf_falloff"] is None and far.config["train"]["sdf_falloff"] == 0.02
+    assert ctrl.config["train"]["stages"][0]["sdf_falloff"] is None
+    assert far.config["train"]["stages"][0]["sdf_falloff"] == 0.02
     assert [s["name"] for s in far.config["train"]["stages"]] == ["finetune"]
     lite = load_checkpoint(out / "lite" / "model.pt").config["train"]["stages"][0]["losses"]
     assert (lite["sdf"], lite["displacement"]) == (1.0, 0.5)

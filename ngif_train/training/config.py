@@ -18,7 +18,7 @@ class LossWeights:
     """Weights of the loss terms (docs/training.md); a term with weight 0 is not computed.
 
     sdf: L1 between predicted and true signed distance of the SDF samples and of surface points
-    (distance 0), each sample weighed by `TrainConfig.sdf_falloff`; skinning: squared error of f_w's
+    (distance 0), each sample weighed by the stage's `sdf_falloff`; skinning: squared error of f_w's
     weights on body points, summed over joints; skinning_free: the same on every SDF, surface and box
     sample against the diffused body weights (`ngif_train.training.diffused_weights`: smooth in the
     space around the body, so the space between the legs blends both legs and loose clothing un-poses
@@ -27,10 +27,14 @@ class LossWeights:
     worst points and lets it move the many that the prior un-poses exactly, the plain distance keeps
     those; residual: mean square of f_w's residual logits on the skinning prior over every SDF,
     surface and box sample (keeps the mapping the prior's wherever the data does not ask otherwise);
-    displacement: ‖Δp̄‖²; normals: 1 − nᵀn* on samples with |d*| < `TrainConfig.normal_band`.
+    displacement: ‖Δp̄‖²; normals: 1 − nᵀn* on samples with |d*| < `TrainConfig.normal_band`;
+    sdf_clamped: mean |clamp(d, ±c) − clamp(d*, ±c)| with c = the stage's `sdf_clamp`, every sample
+    at full weight (DeepSDF's truncated L1): it asks free space only to lie c beyond the surface on
+    the right side, so with a falloff on `sdf` the air stays supervised against debris.
     """
 
     sdf: float = 0.0
+    sdf_clamped: float = 0.0
     skinning: float = 0.0
     skinning_free: float = 0.0
     canonical: float = 0.0
@@ -41,13 +45,25 @@ class LossWeights:
 
     def drives_training(self) -> bool:
         """Whether some term that fits a network has a positive weight (‖Δp̄‖² alone only shrinks)."""
-        return any((self.sdf, self.skinning, self.skinning_free, self.canonical, self.unposing, self.normals))
+        return any(
+            (
+                self.sdf,
+                self.sdf_clamped,
+                self.skinning,
+                self.skinning_free,
+                self.canonical,
+                self.unposing,
+                self.normals,
+            )
+        )
 
 
 @dataclass(frozen=True)
 class StageConfig:
     """One training stage: which networks learn, for how many steps, at which learning rate
-    (cosine from `lr` to `lr_final`), with which losses; `displacement` runs f_def (and f_def-β)."""
+    (cosine from `lr` to `lr_final`), with which losses; `displacement` runs f_def (and f_def-β);
+    `sdf_falloff` τ (m) weighs each sample of the sdf loss min(1, τ/|d*|) (None: 1), `sdf_clamp` is
+    the c (m) of the sdf_clamped loss."""
 
     name: str
     steps: int
@@ -56,6 +72,8 @@ class StageConfig:
     lr_final: float
     losses: LossWeights
     displacement: bool = False
+    sdf_falloff: float | None = None
+    sdf_clamp: float = 0.02
 
 
 def default_stages() -> tuple[StageConfig, ...]:
@@ -93,7 +111,6 @@ class TrainConfig:
     box_samples: int = 8192  # box points drawn per frame when the data is loaded (0: none)
     exclude_motions: tuple[str, ...] = ()  # training motions of the data left out (each must be one)
     normal_band: float = 0.01  # δ (m): the normal loss uses samples with |d*| < δ
-    sdf_falloff: float | None = None  # τ (m): the SDF loss weighs a sample min(1, τ/|d*|) (None: 1)
     cache_weights: bool = True  # while f_w is frozen, its weights of each sample computed once
     bounds_pad: float = 0.05  # m added to the largest excursion of the surface from the joints' box
     checkpoint_every: int = 250
@@ -146,6 +163,10 @@ def check_config(config: RunConfig) -> None:
             raise ConfigError(f"{where}: the normal loss needs the normal network")
         if not w.drives_training():
             raise ConfigError(f"{where}: no loss term has a positive weight")
+        if stage.sdf_falloff is not None and not stage.sdf_falloff > 0.0:
+            raise ConfigError(f"{where}: sdf_falloff must be > 0 (metres) or null")
+        if not stage.sdf_clamp > 0.0:
+            raise ConfigError(f"{where}: sdf_clamp must be > 0 (metres)")
     for name, value in (
         ("frames_per_step", t.frames_per_step),
         ("points_per_frame", t.points_per_frame),
@@ -156,8 +177,6 @@ def check_config(config: RunConfig) -> None:
             raise ConfigError(f"train.{name} must be ≥ 1")
     if not 0.0 <= t.near_fraction <= 1.0:
         raise ConfigError("train.near_fraction must be in [0, 1]")
-    if t.sdf_falloff is not None and not t.sdf_falloff > 0.0:
-        raise ConfigError("train.sdf_falloff must be > 0 (metres) or null")
 
 
 def load_config(path: Path | None) -> RunConfig:

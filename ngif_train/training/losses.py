@@ -16,7 +16,7 @@ def step_losses(
     """Each loss term with a positive weight in `stage`, unweighted, keyed by its name."""
     w = stage.losses
     terms: dict[str, torch.Tensor] = {}
-    if w.sdf or w.normals or w.displacement or w.skinning_free or w.residual:
+    if w.sdf or w.sdf_clamped or w.normals or w.displacement or w.skinning_free or w.residual:
         _point_losses(model, batch, stage, train, terms)
     if w.skinning or w.canonical or w.unposing:
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
@@ -46,7 +46,7 @@ def _point_losses(
     model: NeuralGIF, batch: Batch, stage: StageConfig, train: TrainConfig, terms: dict[str, torch.Tensor]
 ) -> None:
     w = stage.losses
-    if not (w.sdf or w.normals or w.displacement):  # f_w alone (stage 1)
+    if not (w.sdf or w.sdf_clamped or w.normals or w.displacement):  # f_w alone (stage 1)
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
         weights, residual = model.skinning_weights(batch.points, joints, transforms, batch.betas)
         if w.skinning_free:
@@ -65,7 +65,9 @@ def _point_losses(
         gate=False,
     )
     if w.sdf:
-        terms["sdf"] = sdf_l1(q.sdf, batch.sdf, train.sdf_falloff)
+        terms["sdf"] = sdf_l1(q.sdf, batch.sdf, stage.sdf_falloff)
+    if w.sdf_clamped:
+        terms["sdf_clamped"] = clamped_l1(q.sdf, batch.sdf, stage.sdf_clamp)
     if w.skinning_free:
         terms["skinning_free"] = _diffused_error(q.weights, batch)
     if w.residual:
@@ -89,6 +91,11 @@ def sdf_l1(predicted: torch.Tensor, true: torch.Tensor, falloff: float | None) -
         return error.mean()
     weight = (falloff / true.abs().clamp_min(falloff)).detach()
     return (error * weight).sum() / weight.sum()
+
+
+def clamped_l1(predicted: torch.Tensor, true: torch.Tensor, clamp: float) -> torch.Tensor:
+    """Mean |clamp(d, ±c) − clamp(d*, ±c)|: zero wherever both lie beyond c on the same side."""
+    return (predicted.clamp(-clamp, clamp) - true.clamp(-clamp, clamp)).abs().mean()
 
 
 def _square_mean(residual: torch.Tensor | None) -> torch.Tensor:
