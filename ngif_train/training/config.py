@@ -118,6 +118,12 @@ class TrainConfig:
     stages: tuple[StageConfig, ...] = field(default_factory=default_stages)
 
     @property
+    def query_points_per_frame(self) -> int:
+        """Points per frame and step whose blend weights a step needs: the SDF, surface and box
+        samples (`TrainingData.sample` draws them; the body points carry their own weights)."""
+        return self.points_per_frame + self.surface_points_per_frame + self.box_points_per_frame
+
+    @property
     def total_steps(self) -> int:
         return sum(s.steps for s in self.stages)
 

@@ -39,10 +39,7 @@ def uses_cache(model: NeuralGIF, stage: StageConfig, train: TrainConfig) -> bool
 
 def pays_off(steps_ahead: int, train: TrainConfig, data: TrainingData) -> bool:
     """Whether `steps_ahead` steps with f_w frozen draw more points than filling the cache evaluates."""
-    per_step = train.frames_per_step * (
-        train.points_per_frame + train.surface_points_per_frame + train.box_points_per_frame
-    )
-    return steps_ahead * per_step > data.query_points
+    return steps_ahead * train.frames_per_step * train.query_points_per_frame > data.query_points
 
 
 def cache_for_stage(
@@ -50,10 +47,11 @@ def cache_for_stage(
 ) -> None:
     """Before a stage that `uses_cache`, with `steps_ahead` frozen steps to go: keep a cache that
     holds the current f_w's weights, fill one where it pays off, drop it otherwise."""
-    if data.weights_key == mapping_fingerprint(model):
+    key = mapping_fingerprint(model)
+    if data.weights_key == key:
         return
     if pays_off(steps_ahead, train, data):
-        fill_weight_cache(model, data, progress)
+        _fill(model, data, key, progress)
     else:
         data.drop_weights()
 
@@ -70,13 +68,19 @@ def mapping_fingerprint(model: NeuralGIF) -> str:
     return digest.hexdigest()
 
 
-@torch.no_grad()
 def fill_weight_cache(model: NeuralGIF, data: TrainingData, progress: bool = True) -> bool:
     """Make `data`'s cached blend weights those of `model`'s current f_w; False when they already
     were (nothing computed)."""
     key = mapping_fingerprint(model)
     if data.weights_key == key:
         return False
+    _fill(model, data, key, progress)
+    return True
+
+
+@torch.no_grad()
+def _fill(model: NeuralGIF, data: TrainingData, key: str, progress: bool) -> None:
+    """Compute the weights of every query point set under `model`'s f_w, whose fingerprint is `key`."""
     data.drop_weights()
     sets = [data.sets[name] for name in QUERY_SETS if name in data.sets]
     frames = len(data.frame_ids)
@@ -97,4 +101,3 @@ def fill_weight_cache(model: NeuralGIF, data: TrainingData, progress: bool = Tru
                 bar.update(1)
             point_set.arrays["weights"] = out
     data.weights_key = key
-    return True
