@@ -8,10 +8,9 @@ f_CSDF and f_def on the SDF and ‖Δp̄‖² losses, f_w frozen), with its netw
 `--steps` steps at the `--lr` cosine, from the same weights and the same seed, with the model's
 training config overridden by the variant's JSON (fields of `StageConfig` replace the stage's, its
 "losses" are added to the stage's, e.g. `'{"losses": {"displacement": 0.5}}'`, other fields are
-`TrainConfig`'s), and writes OUT/NAME/model.pt; the
-data is loaded once. A variant with no override (`{}`) is the control: what the extra steps alone
-do. Score them with one `ngif-eval` (docs/evaluation.md). Minutes per variant where a
-from-scratch training takes most of an hour.
+`TrainConfig`'s), and writes OUT/NAME/model.pt; the data is loaded once. A variant with no override
+(`{}`) is the control: what the extra steps alone do. Score them with one `ngif-eval`
+(docs/evaluation.md). Minutes per variant where a from-scratch training takes most of an hour.
 """
 
 import argparse
@@ -26,7 +25,7 @@ import torch
 from ngif_train.cli_errors import run_cli
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.model.config import ConfigError, from_dict, to_dict
-from ngif_train.training.config import LossWeights, RunConfig, StageConfig, TrainConfig, check_config
+from ngif_train.training.config import RunConfig, StageConfig, TrainConfig, check_config
 from ngif_train.training.dataset import TrainingData
 from ngif_train.training.trainer import Trainer
 
@@ -64,10 +63,10 @@ def _main() -> int:
     last = [s for s in config.train.stages if "sdf" in s.train and s.losses.sdf][-1]
     runs = []
     for name, fields in variants:
-        losses = from_dict(LossWeights, {**to_dict(last.losses), **fields.pop("losses", {})}, name)
+        losses = {**to_dict(last.losses), **fields.pop("losses", {})}
         own = {k: fields.pop(k) for k in list(fields) if k in _STAGE_FIELDS}
         schedule = {"name": "finetune", "steps": args.steps, "lr": args.lr[0], "lr_final": args.lr[1]}
-        raw_stage = {**to_dict(last), **schedule, **own, "losses": to_dict(losses)}
+        raw_stage = {**to_dict(last), **schedule, **own, "losses": losses}
         stage = from_dict(StageConfig, raw_stage, f"--variant {name}")
         raw = {**base.config["train"], "seed": args.seed, **fields}
         train = from_dict(TrainConfig, raw, f"--variant {name}")
