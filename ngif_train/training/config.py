@@ -57,6 +57,11 @@ class LossWeights:
             )
         )
 
+    def queries_fields(self) -> bool:
+        """Whether some term needs the full query of the sample points (un-posing, f_def, f_CSDF,
+        f_norm), not f_w's weights alone."""
+        return bool(self.sdf or self.sdf_clamped or self.normals or self.displacement)
+
 
 @dataclass(frozen=True)
 class StageConfig:

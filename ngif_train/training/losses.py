@@ -16,7 +16,7 @@ def step_losses(
     """Each loss term with a positive weight in `stage`, unweighted, keyed by its name."""
     w = stage.losses
     terms: dict[str, torch.Tensor] = {}
-    if w.sdf or w.sdf_clamped or w.normals or w.displacement or w.skinning_free or w.residual:
+    if w.queries_fields() or w.skinning_free or w.residual:
         _point_losses(model, batch, stage, train, terms)
     if w.skinning or w.canonical or w.unposing:
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
@@ -46,7 +46,7 @@ def _point_losses(
     model: NeuralGIF, batch: Batch, stage: StageConfig, train: TrainConfig, terms: dict[str, torch.Tensor]
 ) -> None:
     w = stage.losses
-    if not (w.sdf or w.sdf_clamped or w.normals or w.displacement):  # f_w alone (stage 1)
+    if not w.queries_fields():  # f_w alone (stage 1)
         joints, transforms = model.skeleton(batch.pose, batch.betas, batch.transl)
         weights, residual = model.skinning_weights(batch.points, joints, transforms, batch.betas)
         if w.skinning_free:
