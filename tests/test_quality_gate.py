@@ -73,14 +73,14 @@ def test_bundled_graph_is_the_checkpoints_export(garment: str) -> None:
 # one twisted draw per family grew a fan of debris beside its hand there (ghost 8.7 %), the bundled
 # one (three draws) does not (docs/evaluation.md).
 HELD_OUT = {
-    ("dress", "test_walk", 0): (1.33, 0.975, 0.27),
-    ("dress", "test_arm_raise", 0): (1.58, 0.973, 0.45),
-    ("dress", "test_lunge", 0): (3.20, 0.943, 1.42),
-    ("dress", "test_walk_twist", 4): (1.96, 0.962, 0.58),
-    ("tight", "test_walk", 0): (0.71, 0.986, 0.00),
-    ("tight", "test_arm_raise", 0): (1.02, 0.981, 0.30),
-    ("tight", "test_lunge", 0): (0.79, 0.981, 0.01),
-    ("tight", "test_walk_twist", 4): (0.87, 0.982, 0.24),
+    ("dress", "test_walk", 0): (1.28, 0.977, 0.28),
+    ("dress", "test_arm_raise", 0): (1.47, 0.975, 0.44),
+    ("dress", "test_lunge", 0): (3.12, 0.945, 1.40),
+    ("dress", "test_walk_twist", 4): (1.90, 0.963, 0.65),
+    ("tight", "test_walk", 0): (0.60, 0.989, 0.00),
+    ("tight", "test_arm_raise", 0): (0.89, 0.984, 0.28),
+    ("tight", "test_lunge", 0): (0.66, 0.983, 0.00),
+    ("tight", "test_walk_twist", 4): (0.76, 0.985, 0.25),
     ("none", "test_walk", 0): (1.24, 0.982, 0.25),  # the multi-shape model at its mean (training) shape
     ("none", "test_arm_raise", 0): (1.48, 0.976, 0.68),
     ("none", "test_lunge", 0): (1.06, 0.984, 0.02),
