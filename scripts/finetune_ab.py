@@ -3,7 +3,7 @@
     python scripts/finetune_ab.py MODEL.pt --data data/dress --out runs/ft --steps 3000 \
         --variant ctrl={} --variant f05c='{"sdf_falloff": 0.005, "losses": {"sdf_clamped": 1.0}}'
 
-Each variant continues MODEL.pt's last stage that fits f_CSDF (stage 3 of the default recipe:
+Each variant continues MODEL.pt's last stage that fits f_CSDF (the bundled recipes' refine stage:
 f_CSDF and f_def on the SDF and ‖Δp̄‖² losses, f_w frozen), with its networks and losses, for
 `--steps` steps at the `--lr` cosine, from the same weights and the same seed, with the model's
 training config overridden by the variant's JSON (fields of `StageConfig` replace the stage's, its
