@@ -29,7 +29,7 @@ from ngif_train.synth.subject import scan_frame
 BUNDLED = EXPORTS
 # (garment, preset) → why it is not yet whole (measured at 256³, docs/evaluation.md)
 NOT_YET = {
-    ("dress", "Sit"): "the dress carved away under the hands (the prior gives it their weights): ghost 4.0 %",
+    ("dress", "Sit"): "the dress carved away under the hands (the prior gives it their weights): ghost 3.6 %",
     ("none", "Wave"): "a sheet inside the raised shoulder that the body fill misses: ghost area 1.4 %",
 }
 CASES = [
