@@ -21,9 +21,8 @@ from yardstick import measure_yardstick
 
 from ngif_train.data.layout import SubjectDir
 from ngif_train.model.checkpoint import load_checkpoint
-from ngif_train.model.config import from_dict
 from ngif_train.model.neural_gif import NeuralGIF
-from ngif_train.training.config import RunConfig, StageConfig
+from ngif_train.training.config import RunConfig, StageConfig, run_config
 from ngif_train.training.dataset import TrainingData, train_frames
 from ngif_train.training.trainer import stage_loss, stage_optimizer
 from ngif_train.training.weight_cache import fill_weight_cache, uses_cache
@@ -62,7 +61,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     print(measure_yardstick())
     base = load_checkpoint(args.model)
-    config = from_dict(RunConfig, base.config, f"{args.model} config")
+    config = run_config(base.config, f"{args.model} config")
     subject = SubjectDir(args.data)
     everything = train_frames([subject], config.train.exclude_motions)[0]
     chosen = everything[:: max(1, len(everything) // args.frames)][: args.frames]

@@ -25,7 +25,7 @@ import torch
 from ngif_train.cli_errors import run_cli
 from ngif_train.model.checkpoint import load_checkpoint
 from ngif_train.model.config import ConfigError, from_dict, to_dict
-from ngif_train.training.config import RunConfig, StageConfig, TrainConfig, check_config
+from ngif_train.training.config import StageConfig, TrainConfig, check_config, run_config
 from ngif_train.training.dataset import TrainingData
 from ngif_train.training.trainer import Trainer
 
@@ -58,7 +58,7 @@ def _main() -> int:
     torch.set_num_threads(args.threads)
     variants = [_variant(v) for v in args.variant]
     base = load_checkpoint(args.model)
-    config = from_dict(RunConfig, base.config, f"{args.model} config")
+    config = run_config(base.config, f"{args.model} config")
     # the model's own last stage that fits f_CSDF (stage 3 of the default recipe), shorter, at a low lr
     last = [s for s in config.train.stages if "sdf" in s.train and s.losses.sdf][-1]
     runs = []
@@ -68,7 +68,7 @@ def _main() -> int:
         schedule = {"name": "finetune", "steps": args.steps, "lr": args.lr[0], "lr_final": args.lr[1]}
         raw_stage = {**to_dict(last), **schedule, **own, "losses": losses}
         stage = from_dict(StageConfig, raw_stage, f"--variant {name}")
-        raw = {**base.config["train"], "seed": args.seed, **fields}
+        raw = {**to_dict(config.train), "seed": args.seed, **fields}
         train = from_dict(TrainConfig, raw, f"--variant {name}")
         run = dataclasses.replace(config, train=dataclasses.replace(train, stages=(stage,)))
         check_config(run)

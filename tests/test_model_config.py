@@ -8,10 +8,10 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from ngif_train.body.mannequin import load_mannequin
-from ngif_train.model.config import ConfigError, ModelConfig, from_dict
+from ngif_train.model.config import ConfigError, ModelConfig, from_dict, to_dict
 from ngif_train.model.flops import count_flops
 from ngif_train.model.neural_gif import NeuralGIF
-from ngif_train.training.config import LossWeights, RunConfig, check_config, load_config
+from ngif_train.training.config import LossWeights, RunConfig, check_config, load_config, run_config
 
 
 def test_run_config_json_round_trip_and_partial_override(tmp_path) -> None:
@@ -23,6 +23,24 @@ def test_run_config_json_round_trip_and_partial_override(tmp_path) -> None:
     loaded = load_config(path)
     assert loaded.model.sdf.width == 64 and loaded.train.seed == 3
     assert loaded.model.skinning == ModelConfig().skinning
+
+
+def test_an_older_configs_train_wide_sdf_settings_move_into_its_stages(tmp_path) -> None:
+    """Before 2026-12-24 `sdf_falloff` and `sdf_clamp` were `train` keys for every stage; such a
+    config (a run's config.json, a checkpoint's stored one) still loads, with the same meaning."""
+    stages = [to_dict(s) for s in RunConfig().train.stages]
+    del stages[1]["sdf_clamp"]
+    del stages[2]["sdf_falloff"], stages[2]["sdf_clamp"]
+    stages[3]["sdf_clamp"] = 0.05  # a stage's own value stays
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps({"train": {"sdf_falloff": 0.005, "sdf_clamp": 0.1, "stages": stages}}))
+    loaded = load_config(path).train.stages
+    assert [s.sdf_falloff for s in loaded] == [None, None, 0.005, None]
+    assert [s.sdf_clamp for s in loaded] == [0.02, 0.1, 0.1, 0.05]
+    defaults = run_config({"train": {"sdf_falloff": 0.005}}).train.stages  # no stages: the defaults'
+    assert [s.sdf_falloff for s in defaults] == [0.005] * len(RunConfig().train.stages)
+    with pytest.raises(ConfigError, match="unknown key"):
+        run_config({"train": {"sdf_clamp": 0.1, "stages": [{**stages[0], "sdf_clampp": 1.0}]}})
 
 
 @pytest.mark.parametrize(

@@ -7,6 +7,7 @@ it); `stages`, being a list, is replaced whole.
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ngif_train.model.config import ConfigError, ModelConfig, from_dict, to_dict
 
@@ -190,6 +191,26 @@ def check_config(config: RunConfig) -> None:
         raise ConfigError("train.near_fraction must be in [0, 1]")
 
 
+# `train` keys that ngif before 2026-12-24 held once for all stages and each stage now holds
+MOVED_TO_STAGES = ("sdf_falloff", "sdf_clamp")
+
+
+def run_config(raw: Any, where: str = "config") -> RunConfig:
+    """A RunConfig from its JSON form (a config file, a checkpoint's stored config), also as an
+    older ngif wrote it: a `train.sdf_falloff` or `train.sdf_clamp` goes to every stage that does
+    not set its own (the default stages when the config lists none), which is what it meant."""
+    train = raw.get("train") if isinstance(raw, dict) else None
+    if isinstance(train, dict) and any(k in train for k in MOVED_TO_STAGES):
+        moved = {k: train[k] for k in MOVED_TO_STAGES if k in train}
+        rest = {k: v for k, v in train.items() if k not in moved}
+        if "stages" not in rest:
+            rest["stages"] = [{**to_dict(s), **moved} for s in default_stages()]
+        elif isinstance(rest["stages"], list):
+            rest["stages"] = [{**moved, **s} if isinstance(s, dict) else s for s in rest["stages"]]
+        raw = {**raw, "train": rest}
+    return from_dict(RunConfig, raw, where)
+
+
 def load_config(path: Path | None) -> RunConfig:
     """The default config, overridden by the JSON file at `path`; checked."""
     if path is None:
@@ -199,6 +220,6 @@ def load_config(path: Path | None) -> RunConfig:
             raw = json.loads(Path(path).read_text())
         except (OSError, ValueError) as exc:
             raise ConfigError(f"{path}: not a readable JSON config ({exc})") from exc
-        config = from_dict(RunConfig, raw, str(path))
+        config = run_config(raw, str(path))
     check_config(config)
     return config

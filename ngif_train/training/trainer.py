@@ -24,9 +24,16 @@ import ngif_train
 from ngif_serve.engine.atomic import atomic_write_text
 from ngif_train.errors import NgifError
 from ngif_train.model.checkpoint import Checkpoint, CheckpointInfo, load_checkpoint, save_checkpoint
-from ngif_train.model.config import from_dict, to_dict
+from ngif_train.model.config import to_dict
 from ngif_train.model.neural_gif import NeuralGIF
-from ngif_train.training.config import RunConfig, StageConfig, TrainConfig, check_config, load_config
+from ngif_train.training.config import (
+    RunConfig,
+    StageConfig,
+    TrainConfig,
+    check_config,
+    load_config,
+    run_config,
+)
 from ngif_train.training.dataset import Batch, TrainingData
 from ngif_train.training.loss_log import LossLog
 from ngif_train.training.losses import step_losses
@@ -279,7 +286,7 @@ def open_run(
             if previous.training is None:
                 raise TrainingError(f"{checkpoint_path}: holds no training state to resume from")
     if previous is not None:
-        stored = from_dict(RunConfig, previous.config, f"{checkpoint_path} config")
+        stored = run_config(previous.config, f"{checkpoint_path} config")
         if config is not None and config != stored:
             raise TrainingError(
                 f"--config differs from the config of the run in {run_dir}; resume without --config"
