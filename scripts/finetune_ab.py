@@ -75,7 +75,7 @@ def _main() -> int:
         if (args.out / name / "model.pt").exists():
             raise ConfigError(f"{args.out / name} already holds a model: choose another --out")
         runs.append((name, run))
-    data = TrainingData.load([args.data], config)
+    data = TrainingData.load([args.data], config, workers=args.threads)
     for name, run in runs:
         out = args.out / name
         out.mkdir(parents=True, exist_ok=True)

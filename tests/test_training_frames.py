@@ -5,6 +5,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+import torch
 from smoke_run import smoke_config
 
 from ngif_train.data.layout import SubjectDir
@@ -56,3 +57,15 @@ def test_refused_data_leaves_no_run_directory(two_motions: Path, tmp_path: Path)
     with pytest.raises(DataError, match="no frames"):
         open_run(config, two_motions, run_dir, resume=False)
     assert not run_dir.exists()
+
+
+def test_box_samples_drawn_on_two_processes_are_the_ones_drawn_in_one(tiny_subject: Path) -> None:
+    """The box samples (points uniform in each frame's box, the scan's SDF and normals there) are
+    the same, bit for bit and in order, whether their distances run here or on worker processes."""
+    config = smoke_config()
+    config = replace(config, train=replace(config.train, frames_per_step=1))
+    here, pool = (TrainingData.load(tiny_subject, config, workers=w).sets["box"] for w in (1, 2))
+    assert here.count == config.train.box_samples and set(here.arrays) == set(pool.arrays)
+    for name, values in here.arrays.items():
+        assert torch.equal(values, pool.arrays[name]), name
+    assert float(here.arrays["sdf"].abs().max()) > 0.0

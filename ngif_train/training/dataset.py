@@ -29,6 +29,7 @@ from ngif_train.data.samples import SIGMAS, FrameSamples
 from ngif_train.data.sdf import signed_distance
 from ngif_train.errors import DataError
 from ngif_train.model.config import ConfigError
+from ngif_train.parallel import run_parallel
 from ngif_train.training.config import RunConfig, TrainConfig
 from ngif_train.training.diffused_weights import DiffusedBody
 from ngif_train.training.nearest_weights import NearestBody
@@ -52,6 +53,25 @@ class Batch:
     body_points: torch.Tensor  # (B, K, 3)
     body_weights: torch.Tensor  # (B, K, 24)
     cached_weights: torch.Tensor | None = None  # (B, N, 24) the frozen f_w's weights of `points`
+
+
+@dataclass(frozen=True)
+class _BoxFrame:
+    """One frame's box samples to draw: its subject, its random stream, the box, how many."""
+
+    root: str
+    frame_id: str
+    stream: tuple[int, int]  # (seed, frame index)
+    low: np.ndarray
+    high: np.ndarray
+    count: int
+
+
+def _box_frame(item: _BoxFrame) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """Its frame index, the points uniform in the box and the scan's SDF and normals there."""
+    points = np.random.default_rng(list(item.stream)).uniform(item.low, item.high, size=(item.count, 3))
+    sdf, normals = signed_distance(points, SubjectDir(item.root).read_scan(item.frame_id))
+    return item.stream[1], points, sdf, normals
 
 
 @dataclass
@@ -97,6 +117,7 @@ class TrainingData:
         nearest: bool,
         diffused: bool,
         train: TrainConfig,
+        workers: int = 1,
     ) -> None:
         self.subjects = tuple(subjects)
         self.bodies = tuple(bodies)
@@ -135,7 +156,7 @@ class TrainingData:
         )
         self.bounds_margin = self._surface_excursion() + train.bounds_pad
         if train.box_samples:
-            self.sets["box"] = self._box_samples(train.box_samples, train.seed)
+            self.sets["box"] = self._box_samples(train.box_samples, train.seed, workers)
         self.weights_key: str | None = None  # the mapping whose weights the query sets carry
 
     @property
@@ -168,15 +189,24 @@ class TrainingData:
             int(self.vertex_offsets[subject]),
         )
 
-    def _box_samples(self, count: int, seed: int) -> _PointSet:
-        """`count` points per frame uniform in the meshing box, with the scan's SDF and normals."""
+    def _box_samples(self, count: int, seed: int, workers: int) -> _PointSet:
+        """`count` points per frame uniform in the meshing box, with the scan's SDF and normals (the
+        scans' distances, most of the loading time, on `workers` processes)."""
+        items = [
+            _BoxFrame(
+                str(self.subjects[index].root),
+                frame_id,
+                (seed, i),
+                self.joints[i].amin(0).numpy() - self.bounds_margin,
+                self.joints[i].amax(0).numpy() + self.bounds_margin,
+                count,
+            )
+            for i, (frame_id, index) in enumerate(zip(self.frame_ids, self.frame_subject, strict=True))
+        ]
+        done = run_parallel(_box_frame, items, workers=workers, desc="box samples", progress=False)
         group: dict[str, list[np.ndarray]] = {}
-        for i, (frame_id, index) in enumerate(zip(self.frame_ids, self.frame_subject, strict=True)):
-            rng = np.random.default_rng([seed, i])
-            low = self.joints[i].amin(0).numpy() - self.bounds_margin
-            high = self.joints[i].amax(0).numpy() + self.bounds_margin
-            points = rng.uniform(low, high, size=(count, 3))
-            sdf, normals = signed_distance(points, self.subjects[index].read_scan(frame_id))
+        for i, points, sdf, normals in sorted(done, key=lambda r: r[0]):
+            index = self.frame_subject[i]
             lookups = self._lookups(index, self.pose[i].double().numpy(), self.transl[i].double().numpy())
             _append(
                 group,
@@ -188,9 +218,9 @@ class TrainingData:
         return _PointSet(group)
 
     @classmethod
-    def load(cls, roots: Path | Sequence[Path], config: RunConfig) -> "TrainingData":
-        """Read the subject(s) at `roots` (one directory per body shape); DataError/ConfigError (one
-        line) when they cannot serve `config`."""
+    def load(cls, roots: Path | Sequence[Path], config: RunConfig, workers: int = 1) -> "TrainingData":
+        """Read the subject(s) at `roots` (one directory per body shape), the box samples' distances
+        on `workers` processes; DataError/ConfigError (one line) when they cannot serve `config`."""
         roots = (roots,) if isinstance(roots, str | Path) else tuple(roots)
         resolved = [Path(r).resolve() for r in roots]
         if not roots or len(set(resolved)) != len(resolved):
@@ -204,7 +234,7 @@ class TrainingData:
             raise ConfigError(
                 f"{len(bodies)} subjects (body shapes) need a multi-shape model: set model.betas_input"
             )
-        data = cls(subjects, frame_ids, bodies, nearest, diffused, config.train)
+        data = cls(subjects, frame_ids, bodies, nearest, diffused, config.train, workers)
         data.check(config)
         return data
 

@@ -296,6 +296,7 @@ def open_run(
         config = load_config(run_dir / "config.json")
     config = config or RunConfig()
     check_config(config)
-    data = TrainingData.load(data_dirs, config)  # refused data leaves no empty run_dir behind
+    # refused data leaves no empty run_dir behind; the scans' distances on as many processes as threads
+    data = TrainingData.load(data_dirs, config, workers=torch.get_num_threads())
     run_dir.mkdir(parents=True, exist_ok=True)
     return Trainer(config, data, run_dir, previous)
