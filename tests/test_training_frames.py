@@ -10,6 +10,7 @@ from smoke_run import smoke_config
 
 from ngif_train.data.layout import SubjectDir
 from ngif_train.errors import DataError
+from ngif_train.training import dataset
 from ngif_train.training.dataset import TrainingData
 from ngif_train.training.trainer import open_run
 
@@ -59,9 +60,12 @@ def test_refused_data_leaves_no_run_directory(two_motions: Path, tmp_path: Path)
     assert not run_dir.exists()
 
 
-def test_box_samples_drawn_on_two_processes_are_the_ones_drawn_in_one(tiny_subject: Path) -> None:
+def test_box_samples_drawn_on_two_processes_are_the_ones_drawn_in_one(
+    tiny_subject: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """The box samples (points uniform in each frame's box, the scan's SDF and normals there) are
     the same, bit for bit and in order, whether their distances run here or on worker processes."""
+    monkeypatch.setattr(dataset, "POOL_FRAMES", 2)  # the tiny subject's two frames use the pool
     config = smoke_config()
     config = replace(config, train=replace(config.train, frames_per_step=1))
     here, pool = (TrainingData.load(tiny_subject, config, workers=w).sets["box"] for w in (1, 2))

@@ -55,6 +55,9 @@ class Batch:
     cached_weights: torch.Tensor | None = None  # (B, N, 24) the frozen f_w's weights of `points`
 
 
+POOL_FRAMES = 64  # fewer frames draw their box samples in this process (≈ 0.25 s each)
+
+
 @dataclass(frozen=True)
 class _BoxFrame:
     """One frame's box samples to draw: its subject, its random stream, the box, how many."""
@@ -203,7 +206,8 @@ class TrainingData:
             )
             for i, (frame_id, index) in enumerate(zip(self.frame_ids, self.frame_subject, strict=True))
         ]
-        done = run_parallel(_box_frame, items, workers=workers, desc="box samples", progress=False)
+        pool = workers if len(items) >= POOL_FRAMES else 1  # starting workers costs seconds
+        done = run_parallel(_box_frame, items, workers=pool, desc="box samples", progress=False)
         group: dict[str, list[np.ndarray]] = {}
         for i, points, sdf, normals in sorted(done, key=lambda r: r[0]):
             index = self.frame_subject[i]
