@@ -59,7 +59,7 @@ def _main() -> int:
     variants = [_variant(v) for v in args.variant]
     base = load_checkpoint(args.model)
     config = run_config(base.config, f"{args.model} config")
-    # the model's own last stage that fits f_CSDF (stage 3 of the default recipe), shorter, at a low lr
+    # the model's own last stage that fits f_CSDF (the bundled recipes' refine), shorter, at a low lr
     last = [s for s in config.train.stages if "sdf" in s.train and s.losses.sdf][-1]
     runs = []
     for name, fields in variants:
