@@ -9,9 +9,11 @@ import torch
 from smoke_run import smoke_config
 
 from ngif_train.data.layout import SubjectDir
+from ngif_train.data.samples import FrameSamples
 from ngif_train.errors import DataError
 from ngif_train.training import dataset
 from ngif_train.training.dataset import TrainingData
+from ngif_train.training.nearest_weights import NearestBody
 from ngif_train.training.trainer import open_run
 
 
@@ -73,3 +75,25 @@ def test_box_samples_drawn_on_two_processes_are_the_ones_drawn_in_one(
     for name, values in here.arrays.items():
         assert torch.equal(values, pool.arrays[name]), name
     assert float(here.arrays["sdf"].abs().max()) > 0.0
+
+
+def test_garment_unposing_adds_scan_points_with_nearest_body_weights(tiny_subject: Path) -> None:
+    """With `train.garment_unposing` each frame's body set holds its body points, then as many of
+    its scan-surface points, each with the weights of the posed body vertex nearest to it."""
+    config = smoke_config()
+    train = replace(config.train, frames_per_step=1)
+    plain = TrainingData.load(tiny_subject, replace(config, train=train)).sets["body"]
+    data = TrainingData.load(tiny_subject, replace(config, train=replace(train, garment_unposing=True)))
+    body = data.sets["body"]
+    k = plain.count
+    assert body.count == 2 * k
+    assert torch.equal(body.arrays["points"][:, :k], plain.arrays["points"])
+    assert torch.equal(body.arrays["weights"][:, :k], plain.arrays["weights"])
+    subject = SubjectDir(tiny_subject)
+    for i, frame_id in enumerate(data.frame_ids):
+        samples = FrameSamples.load(subject.sample_path(frame_id))
+        garment = samples.surface_points[:k]
+        nearest = NearestBody(subject.read_body(), samples.pose, samples.transl).weights(garment)
+        assert torch.equal(body.arrays["points"][i, k:], torch.from_numpy(garment))
+        assert torch.equal(body.arrays["weights"][i, k:], torch.from_numpy(nearest))
+    assert not torch.equal(body.arrays["weights"][:, k:], body.arrays["weights"][:, :k])

@@ -113,6 +113,7 @@ class TrainConfig:
     near_fraction: float = 0.5  # of them drawn from the σ = 0.01 samples
     surface_points_per_frame: int = 256  # scan-surface points (distance 0, with normals)
     body_points_per_frame: int = 512  # body-surface points with skinning weights
+    garment_unposing: bool = False  # the un-posing losses also see scan-surface points (nearest-body weights)
     box_points_per_frame: int = 256  # points uniform in the meshing box, with their SDF
     box_samples: int = 8192  # box points drawn per frame when the data is loaded (0: none)
     exclude_motions: tuple[str, ...] = ()  # training motions of the data left out (each must be one)

@@ -142,7 +142,10 @@ class TrainingData:
             lookups = self._lookups(index, s.pose, s.transl)
             for name, (p, d, n) in sets.items():
                 _append(groups[name], points=p, sdf=d, normals=n, **lookups.arrays(p))
-            _append(groups["body"], points=s.body_points, weights=s.body_weights)
+            body_points, body_weights = s.body_points, s.body_weights
+            if train.garment_unposing:
+                body_points, body_weights = self._with_garment(index, s)
+            _append(groups["body"], points=body_points, weights=body_weights)
             pose.append(s.pose), betas.append(s.betas), transl.append(s.transl)
             joints.append(s.joints), transforms.append(s.transforms)
         for name, group in groups.items():
@@ -182,6 +185,13 @@ class TrainingData:
         surface = self.sets["surface"].arrays["points"]
         low, high = self.joints.amin(1, keepdim=True), self.joints.amax(1, keepdim=True)
         return float(torch.maximum(low - surface, surface - high).amax().clamp_min(0.0))
+
+    def _with_garment(self, subject: int, s: FrameSamples) -> tuple[np.ndarray, np.ndarray]:
+        """The frame's body points and weights followed by as many of its scan-surface points, each
+        with the weights of its nearest posed body vertex (`train.garment_unposing`)."""
+        garment = s.surface_points[: len(s.body_points)]
+        weights = NearestBody(self.bodies[subject], s.pose, s.transl).weights(garment)
+        return np.concatenate([s.body_points, garment]), np.concatenate([s.body_weights, weights])
 
     def _lookups(self, subject: int, pose: np.ndarray, transl: np.ndarray) -> _WeightLookups:
         """Subject `subject`'s body posed for one frame, ready for the weight look-ups the config needs."""
