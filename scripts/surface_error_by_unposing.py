@@ -1,0 +1,94 @@
+"""Where a model's surface error lies: its |SDF| at the scan's surface, binned by how far its
+mapping un-poses each point from where the nearest body vertex's weights put it.
+
+    python scripts/surface_error_by_unposing.py MODEL.pt --data data/tight [--against A.pt] [--every 8]
+
+On the stored scan-surface points of every `--every`-th held-out frame (8000 per frame, where the
+true SDF is 0), the model's |SDF| (the error Point2Surface measures, before meshing) and the
+distance between each point un-posed with the model's blend weights and with its nearest posed
+body vertex's weights (the mapping of ablation a). `--against` scores an ablation-(a) model on the
+same points, bin by bin; "gap × share" is how much of the difference in mean |SDF| each bin holds.
+Then the joints of the points un-posed more than 5 mm off (the nearest vertex's largest weight).
+"""
+
+import argparse
+import itertools
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ngif_train.body.smpl_tree import JOINT_NAMES
+from ngif_train.cli_errors import run_cli
+from ngif_train.data.layout import SubjectDir
+from ngif_train.data.samples import FrameSamples
+from ngif_train.errors import NgifError
+from ngif_train.model.checkpoint import load_checkpoint
+from ngif_train.model.neural_gif import NeuralGIF
+from ngif_train.training.losses import unposing_squared
+from ngif_train.training.nearest_weights import NearestBody
+
+_BINS_MM = (0.0, 0.05, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, np.inf)
+
+
+def _surface_errors(model: NeuralGIF, against: NeuralGIF | None, subject: SubjectDir, every: int):
+    """Per point of the held-out frames: un-posing error (mm), |SDF| of `model` and of `against`
+    (mm, NaN without it), and the nearest body vertex's main joint."""
+    body = subject.read_body()
+    columns: list[list[np.ndarray]] = [[], [], [], []]
+    for frame_id in subject.frames("test")[::every]:
+        s = FrameSamples.load(subject.sample_path(frame_id))
+        nearest = NearestBody(body, s.pose, s.transl)
+        exact = nearest.weights(s.surface_points)
+        pose, betas, transl, points, weights = (
+            torch.tensor(a, dtype=torch.float32)[None]
+            for a in (s.pose, s.betas, s.transl, s.surface_points, exact)
+        )
+        with torch.no_grad():
+            joints, transforms = model.skeleton(pose, betas, transl)
+            blend = model.blend_weights(points, joints, transforms, betas)
+            unposing = torch.sqrt(unposing_squared(points, blend, weights, transforms))[0]
+            error = model.query(points, pose, betas, transl).sdf[0].abs()
+            other = torch.full_like(error, float("nan"))
+            if against is not None:
+                other = against.query(points, pose, betas, transl, weights=weights).sdf[0].abs()
+        columns[0].append(1000 * unposing.numpy())
+        columns[1].append(1000 * error.numpy())
+        columns[2].append(1000 * other.numpy())
+        columns[3].append(exact.argmax(1))
+    return tuple(np.concatenate(c) for c in columns)
+
+
+def _main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("model", type=Path, help="checkpoint (model.pt) with f_w")
+    parser.add_argument("--data", type=Path, required=True, help="subject directory (its held-out frames)")
+    parser.add_argument("--against", type=Path, help="an ablation-(a) checkpoint scored on the same points")
+    parser.add_argument("--every", type=int, default=8, help="every k-th held-out frame (default 8)")
+    args = parser.parse_args()
+    model = load_checkpoint(args.model).model
+    if model.skinning is None:
+        raise NgifError(f"{args.model} has no f_w (ablation a un-poses with the nearest vertex itself)")
+    against = None if args.against is None else load_checkpoint(args.against).model
+    if against is not None and against.skinning is not None:
+        raise NgifError(f"{args.against} has f_w; --against takes an ablation-(a) model")
+    unposing, error, other, joint = _surface_errors(model, against, SubjectDir(args.data), args.every)
+    print(f"{len(error)} scan-surface points; mean |SDF| {error.mean():.3f} mm, (a) {other.mean():.3f}")
+    print("| un-posing error (mm) | share (%) | model |SDF| (mm) | (a) |SDF| (mm) | gap × share (mm) |")
+    print("|---|---:|---:|---:|---:|")
+    for low, high in itertools.pairwise(_BINS_MM):
+        m = (unposing >= low) & (unposing < high)
+        if m.any():
+            mine, theirs, share = error[m].mean(), other[m].mean(), m.mean()
+            gap = (mine - theirs) * share
+            print(f"| {low:g}–{high:g} | {100 * share:.1f} | {mine:.3f} | {theirs:.3f} | {gap:.3f} |")
+    names, counts = np.unique(joint[unposing > 5.0], return_counts=True)
+    order = np.argsort(-counts)[:8]
+    print("un-posed > 5 mm off, by joint:", ", ".join(f"{JOINT_NAMES[names[i]]} {counts[i]}" for i in order))
+
+
+if __name__ == "__main__":
+    sys.exit(run_cli("surface_error_by_unposing", _main))
