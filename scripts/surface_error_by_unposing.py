@@ -7,7 +7,7 @@ On the stored scan-surface points of every `--every`-th held-out frame (8000 per
 true SDF is 0), the model's |SDF| (the error Point2Surface measures, before meshing) and the
 distance between each point un-posed with the model's blend weights and with its nearest posed
 body vertex's weights (the mapping of ablation a). `--against` scores an ablation-(a) model on the
-same points, bin by bin; "gap × share" is how much of the difference in mean |SDF| each bin holds.
+same points, bin by bin; "gap × share" is how much of the difference in mean |SDF| each bin holds (mm).
 Then the joints of the points un-posed more than 5 mm off (the nearest vertex's largest weight).
 """
 
@@ -77,7 +77,7 @@ def _main() -> None:
         raise NgifError(f"{args.against} has f_w; --against takes an ablation-(a) model")
     unposing, error, other, joint = _surface_errors(model, against, SubjectDir(args.data), args.every)
     print(f"{len(error)} scan-surface points; mean |SDF| {error.mean():.3f} mm, (a) {other.mean():.3f}")
-    print("| un-posing error (mm) | share (%) | model |SDF| (mm) | (a) |SDF| (mm) | gap × share (mm) |")
+    print("| un-posing error (mm) | share (%) | model SDF error (mm) | (a) SDF error (mm) | gap × share |")
     print("|---|---:|---:|---:|---:|")
     for low, high in itertools.pairwise(_BINS_MM):
         m = (unposing >= low) & (unposing < high)
