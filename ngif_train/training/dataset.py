@@ -144,7 +144,7 @@ class TrainingData:
                 _append(groups[name], points=p, sdf=d, normals=n, **lookups.arrays(p))
             body_points, body_weights = s.body_points, s.body_weights
             if train.garment_unposing:
-                body_points, body_weights = self._with_garment(index, s)
+                body_points, body_weights = self._with_garment(index, s, lookups.nearest)
             _append(groups["body"], points=body_points, weights=body_weights)
             pose.append(s.pose), betas.append(s.betas), transl.append(s.transl)
             joints.append(s.joints), transforms.append(s.transforms)
@@ -186,11 +186,15 @@ class TrainingData:
         low, high = self.joints.amin(1, keepdim=True), self.joints.amax(1, keepdim=True)
         return float(torch.maximum(low - surface, surface - high).amax().clamp_min(0.0))
 
-    def _with_garment(self, subject: int, s: FrameSamples) -> tuple[np.ndarray, np.ndarray]:
+    def _with_garment(
+        self, subject: int, s: FrameSamples, nearest: NearestBody | None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The frame's body points and weights followed by as many of its scan-surface points, each
-        with the weights of its nearest posed body vertex (`train.garment_unposing`)."""
+        with the weights of its nearest posed body vertex (`train.garment_unposing`); `nearest`: the
+        frame's posed body when the look-ups already made it."""
         garment = s.surface_points[: len(s.body_points)]
-        weights = NearestBody(self.bodies[subject], s.pose, s.transl).weights(garment)
+        nearest = nearest or NearestBody(self.bodies[subject], s.pose, s.transl)
+        weights = nearest.weights(garment)
         return np.concatenate([s.body_points, garment]), np.concatenate([s.body_weights, weights])
 
     def _lookups(self, subject: int, pose: np.ndarray, transl: np.ndarray) -> _WeightLookups:
