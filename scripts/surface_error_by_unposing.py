@@ -46,10 +46,10 @@ def _surface_errors(model: NeuralGIF, against: NeuralGIF | None, subject: Subjec
             for a in (s.pose, s.betas, s.transl, s.surface_points, exact)
         )
         with torch.no_grad():
-            joints, transforms = model.skeleton(pose, betas, transl)
-            blend = model.blend_weights(points, joints, transforms, betas)
-            unposing = torch.sqrt(unposing_squared(points, blend, weights, transforms))[0]
-            error = model.query(points, pose, betas, transl).sdf[0].abs()
+            q = model.query(points, pose, betas, transl)
+            _, transforms = model.skeleton(pose, betas, transl)
+            unposing = torch.sqrt(unposing_squared(points, q.weights, weights, transforms))[0]
+            error = q.sdf[0].abs()
             other = torch.full_like(error, float("nan"))
             if against is not None:
                 other = against.query(points, pose, betas, transl, weights=weights).sdf[0].abs()
