@@ -11,8 +11,11 @@ from smoke_run import smoke_config
 from ngif_train.data.layout import SubjectDir
 from ngif_train.data.samples import FrameSamples
 from ngif_train.errors import DataError
+from ngif_train.model.config import ConfigError
 from ngif_train.training import dataset
+from ngif_train.training.config import check_config
 from ngif_train.training.dataset import TrainingData
+from ngif_train.training.diffused_weights import DiffusedBody
 from ngif_train.training.nearest_weights import NearestBody
 from ngif_train.training.trainer import open_run
 
@@ -77,13 +80,18 @@ def test_box_samples_drawn_on_two_processes_are_the_ones_drawn_in_one(
     assert float(here.arrays["sdf"].abs().max()) > 0.0
 
 
-def test_garment_unposing_adds_scan_points_with_nearest_body_weights(tiny_subject: Path) -> None:
+@pytest.mark.parametrize(("targets", "lookup"), [("nearest", NearestBody), ("diffused", DiffusedBody)])
+def test_garment_unposing_adds_scan_points_with_body_weights(
+    tiny_subject: Path, targets: str, lookup: type[NearestBody] | type[DiffusedBody]
+) -> None:
     """With `train.garment_unposing` each frame's body set holds its body points, then as many of
-    its scan-surface points, each with the weights of the posed body vertex nearest to it."""
+    its scan-surface points, each with the weights of the posed body vertex nearest to it or the
+    diffused body weights there (`train.garment_weights`)."""
     config = smoke_config()
     train = replace(config.train, frames_per_step=1)
     plain = TrainingData.load(tiny_subject, replace(config, train=train)).sets["body"]
-    data = TrainingData.load(tiny_subject, replace(config, train=replace(train, garment_unposing=True)))
+    garment_train = replace(train, garment_unposing=True, garment_weights=targets)
+    data = TrainingData.load(tiny_subject, replace(config, train=garment_train))
     body = data.sets["body"]
     k = plain.count
     assert body.count == 2 * k
@@ -93,7 +101,15 @@ def test_garment_unposing_adds_scan_points_with_nearest_body_weights(tiny_subjec
     for i, frame_id in enumerate(data.frame_ids):
         samples = FrameSamples.load(subject.sample_path(frame_id))
         garment = samples.surface_points[:k]
-        nearest = NearestBody(subject.read_body(), samples.pose, samples.transl).weights(garment)
+        expected = lookup(subject.read_body(), samples.pose, samples.transl).weights(garment)
         assert torch.equal(body.arrays["points"][i, k:], torch.from_numpy(garment))
-        assert torch.equal(body.arrays["weights"][i, k:], torch.from_numpy(nearest))
+        assert torch.equal(body.arrays["weights"][i, k:], torch.from_numpy(expected))
     assert not torch.equal(body.arrays["weights"][:, k:], body.arrays["weights"][:, :k])
+
+
+def test_garment_weights_must_name_a_target(tiny_subject: Path) -> None:
+    """An unknown `train.garment_weights` is a config error, before any data is read."""
+    config = smoke_config()
+    bad = replace(config, train=replace(config.train, garment_unposing=True, garment_weights="closest"))
+    with pytest.raises(ConfigError, match="garment_weights"):
+        check_config(bad)

@@ -113,7 +113,8 @@ class TrainConfig:
     near_fraction: float = 0.5  # of them drawn from the σ = 0.01 samples
     surface_points_per_frame: int = 256  # scan-surface points (distance 0, with normals)
     body_points_per_frame: int = 512  # body-surface points with skinning weights
-    garment_unposing: bool = False  # the un-posing losses also see scan-surface points (nearest-body weights)
+    garment_unposing: bool = False  # the un-posing losses also see scan-surface points
+    garment_weights: str = "nearest"  # their targets: "nearest" body vertex's or "diffused" body weights
     box_points_per_frame: int = 256  # points uniform in the meshing box, with their SDF
     box_samples: int = 8192  # box points drawn per frame when the data is loaded (0: none)
     exclude_motions: tuple[str, ...] = ()  # training motions of the data left out (each must be one)
@@ -152,6 +153,8 @@ def check_config(config: RunConfig) -> None:
     present = {name for name in NETWORKS if name == "sdf" or getattr(config.model, name) is not None}
     if not t.stages:
         raise ConfigError("train.stages: at least one stage is needed")
+    if t.garment_weights not in ("nearest", "diffused"):
+        raise ConfigError(f"train.garment_weights: {t.garment_weights!r}; choose nearest or diffused")
     for i, stage in enumerate(t.stages):
         where = f"train.stages[{i}] ({stage.name})"
         if stage.steps < 1:

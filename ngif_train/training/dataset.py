@@ -144,7 +144,7 @@ class TrainingData:
                 _append(groups[name], points=p, sdf=d, normals=n, **lookups.arrays(p))
             body_points, body_weights = s.body_points, s.body_weights
             if train.garment_unposing:
-                body_points, body_weights = self._with_garment(index, s, lookups.nearest)
+                body_points, body_weights = self._with_garment(index, s, lookups, train.garment_weights)
             _append(groups["body"], points=body_points, weights=body_weights)
             pose.append(s.pose), betas.append(s.betas), transl.append(s.transl)
             joints.append(s.joints), transforms.append(s.transforms)
@@ -187,14 +187,17 @@ class TrainingData:
         return float(torch.maximum(low - surface, surface - high).amax().clamp_min(0.0))
 
     def _with_garment(
-        self, subject: int, s: FrameSamples, nearest: NearestBody | None
+        self, subject: int, s: FrameSamples, lookups: _WeightLookups, targets: str
     ) -> tuple[np.ndarray, np.ndarray]:
         """The frame's body points and weights followed by as many of its scan-surface points, each
-        with the weights of its nearest posed body vertex (`train.garment_unposing`); `nearest`: the
-        frame's posed body when the look-ups already made it."""
+        with the weights of its nearest posed body vertex or the diffused body weights (`targets`,
+        `train.garment_unposing`); `lookups`: the frame's posed body where the look-ups made it."""
         garment = s.surface_points[: len(s.body_points)]
-        nearest = nearest or NearestBody(self.bodies[subject], s.pose, s.transl)
-        weights = nearest.weights(garment)
+        body = self.bodies[subject]
+        if targets == "diffused":
+            weights = (lookups.diffused or DiffusedBody(body, s.pose, s.transl)).weights(garment)
+        else:
+            weights = (lookups.nearest or NearestBody(body, s.pose, s.transl)).weights(garment)
         return np.concatenate([s.body_points, garment]), np.concatenate([s.body_weights, weights])
 
     def _lookups(self, subject: int, pose: np.ndarray, transl: np.ndarray) -> _WeightLookups:
