@@ -4,6 +4,7 @@ import shutil
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from smoke_run import smoke_config
@@ -105,6 +106,29 @@ def test_garment_unposing_adds_scan_points_with_body_weights(
         assert torch.equal(body.arrays["points"][i, k:], torch.from_numpy(garment))
         assert torch.equal(body.arrays["weights"][i, k:], torch.from_numpy(expected))
     assert not torch.equal(body.arrays["weights"][:, k:], body.arrays["weights"][:, :k])
+
+
+def test_garment_reach_keeps_scan_points_near_the_body(tiny_subject: Path) -> None:
+    """With `train.garment_reach` the garment half of the body set holds only scan-surface points
+    that close to the posed body (repeated to the count), with their nearest vertex's weights."""
+    config = smoke_config()
+    subject = SubjectDir(tiny_subject)
+    first = FrameSamples.load(subject.sample_path(subject.frames("train")[0]))
+    nearest = NearestBody(subject.read_body(), first.pose, first.transl)
+    reach = float(np.median(nearest.query(first.surface_points)[0]))
+    train = replace(config.train, frames_per_step=1, garment_unposing=True, garment_reach=reach)
+    data = TrainingData.load(tiny_subject, replace(config, train=train))
+    body = data.sets["body"]
+    k = body.count // 2
+    for i, frame_id in enumerate(data.frame_ids):
+        samples = FrameSamples.load(subject.sample_path(frame_id))
+        posed = NearestBody(subject.read_body(), samples.pose, samples.transl)
+        garment = body.arrays["points"][i, k:].numpy()
+        assert posed.query(garment)[0].max() <= reach
+        assert np.array_equal(body.arrays["weights"][i, k:].numpy(), posed.weights(garment))
+        near = samples.surface_points[posed.query(samples.surface_points)[0] <= reach]
+        assert 0 < len(near) < len(samples.surface_points)
+        assert np.array_equal(garment, np.resize(near, garment.shape))
 
 
 def test_garment_weights_must_name_a_target(tiny_subject: Path) -> None:

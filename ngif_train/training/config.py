@@ -115,6 +115,7 @@ class TrainConfig:
     body_points_per_frame: int = 512  # body-surface points with skinning weights
     garment_unposing: bool = False  # the un-posing losses also see scan-surface points
     garment_weights: str = "nearest"  # their targets: "nearest" body vertex's or "diffused" body weights
+    garment_reach: float | None = None  # m: only scan-surface points this close to the body (None: all)
     box_points_per_frame: int = 256  # points uniform in the meshing box, with their SDF
     box_samples: int = 8192  # box points drawn per frame when the data is loaded (0: none)
     exclude_motions: tuple[str, ...] = ()  # training motions of the data left out (each must be one)
@@ -155,6 +156,8 @@ def check_config(config: RunConfig) -> None:
         raise ConfigError("train.stages: at least one stage is needed")
     if t.garment_weights not in ("nearest", "diffused"):
         raise ConfigError(f"train.garment_weights: {t.garment_weights!r}; choose nearest or diffused")
+    if t.garment_reach is not None and t.garment_reach <= 0:
+        raise ConfigError("train.garment_reach must be > 0 (metres) or null")
     for i, stage in enumerate(t.stages):
         where = f"train.stages[{i}] ({stage.name})"
         if stage.steps < 1:

@@ -144,7 +144,7 @@ class TrainingData:
                 _append(groups[name], points=p, sdf=d, normals=n, **lookups.arrays(p))
             body_points, body_weights = s.body_points, s.body_weights
             if train.garment_unposing:
-                body_points, body_weights = self._with_garment(index, s, lookups, train.garment_weights)
+                body_points, body_weights = self._with_garment(index, s, lookups, train)
             _append(groups["body"], points=body_points, weights=body_weights)
             pose.append(s.pose), betas.append(s.betas), transl.append(s.transl)
             joints.append(s.joints), transforms.append(s.transforms)
@@ -187,17 +187,24 @@ class TrainingData:
         return float(torch.maximum(low - surface, surface - high).amax().clamp_min(0.0))
 
     def _with_garment(
-        self, subject: int, s: FrameSamples, lookups: _WeightLookups, targets: str
+        self, subject: int, s: FrameSamples, lookups: _WeightLookups, train: TrainConfig
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The frame's body points and weights followed by as many of its scan-surface points, each
-        with the weights of its nearest posed body vertex or the diffused body weights (`targets`,
-        `train.garment_unposing`); `lookups`: the frame's posed body where the look-ups made it."""
-        garment = s.surface_points[: len(s.body_points)]
+        """The frame's body points and weights followed by as many of its scan-surface points (only
+        those within `train.garment_reach` of the posed body, repeated in turn to the count), each
+        with the weights of its nearest posed body vertex or the diffused body weights
+        (`train.garment_weights`); `lookups`: the frame's posed body where the look-ups made it."""
         body = self.bodies[subject]
-        if targets == "diffused":
-            weights = (lookups.diffused or DiffusedBody(body, s.pose, s.transl)).weights(garment)
-        else:
-            weights = (lookups.nearest or NearestBody(body, s.pose, s.transl)).weights(garment)
+        diffused = None
+        if train.garment_weights == "diffused":
+            diffused = lookups.diffused or DiffusedBody(body, s.pose, s.transl)
+        nearest = lookups.nearest or (diffused.nearest if diffused else NearestBody(body, s.pose, s.transl))
+        garment = s.surface_points
+        if train.garment_reach is not None:
+            garment = garment[nearest.query(garment)[0] <= train.garment_reach]
+            if not len(garment):
+                raise DataError(f"{self._roots()}: no scan-surface point within garment_reach of the body")
+        garment = np.resize(garment, (len(s.body_points), 3))
+        weights = (diffused or nearest).weights(garment)
         return np.concatenate([s.body_points, garment]), np.concatenate([s.body_weights, weights])
 
     def _lookups(self, subject: int, pose: np.ndarray, transl: np.ndarray) -> _WeightLookups:
