@@ -1,5 +1,6 @@
 """Where a model's surface error lies: its |SDF| at the scan's surface, binned by how far its
-mapping un-poses each point from where the nearest body vertex's weights put it.
+mapping un-poses each point from where the nearest body vertex's weights put it, by the point's
+distance to the body, and by how ambiguous its nearest body vertex is.
 
     python scripts/surface_error_by_unposing.py MODEL.pt --data data/tight [--against A.pt] [--every 8]
 
@@ -8,7 +9,10 @@ true SDF is 0), the model's |SDF| (the error Point2Surface measures, before mesh
 distance between each point un-posed with the model's blend weights and with its nearest posed
 body vertex's weights (the mapping of ablation a). `--against` scores an ablation-(a) model on the
 same points, bin by bin; "gap × share" is how much of the difference in mean |SDF| each bin holds (mm).
-Then the joints of the points un-posed more than 5 mm off (the nearest vertex's largest weight).
+The same figures by distance from the point to the posed body, and by the ambiguity ratio: the
+distance to the nearest vertex of another main bone (among the 64 nearest) ÷ that to the nearest
+vertex (near 1: two bones equally near, as in the armpits or between the legs; inf: one bone
+only). Then the joints of the points un-posed more than 5 mm off (the nearest vertex's largest weight).
 """
 
 import argparse
@@ -30,13 +34,27 @@ from ngif_train.training.losses import unposing_squared
 from ngif_train.training.nearest_weights import NearestBody
 
 _BINS_MM = (0.0, 0.05, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, np.inf)
+_BODY_BINS_MM = (0.0, 5.0, 10.0, 20.0, 30.0, 50.0, 80.0, np.inf)
+_AMBIGUITY_BINS = (1.0, 1.25, 1.5, 2.0, 3.0, np.inf)
+_NEIGHBOURS = 64
+
+
+def _ambiguity(nearest: NearestBody, bone: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """[N]: distance to the nearest posed vertex of another main bone (``bone`` [V]; inf if none of
+    the nearest 64 is) ÷ distance to the nearest vertex."""
+    distance, index = nearest.tree.query(np.asarray(points, dtype=np.float64), k=_NEIGHBOURS, workers=-1)
+    main = bone[index]
+    other = np.where(main != main[:, :1], distance, np.inf).min(axis=1)
+    return other / np.maximum(distance[:, 0], 1e-9)
 
 
 def _surface_errors(model: NeuralGIF, against: NeuralGIF | None, subject: SubjectDir, every: int):
     """Per point of the held-out frames: un-posing error (mm), |SDF| of `model` and of `against`
-    (mm, NaN without it), and the nearest body vertex's main joint."""
+    (mm, NaN without it), the nearest body vertex's main joint, the distance to the body (mm) and
+    the ambiguity ratio (`_ambiguity`)."""
     body = subject.read_body()
-    columns: list[list[np.ndarray]] = [[], [], [], []]
+    bone = body.weights.argmax(1)
+    columns: list[list[np.ndarray]] = [[], [], [], [], [], []]
     for frame_id in subject.frames("test")[::every]:
         s = FrameSamples.load(subject.sample_path(frame_id))
         nearest = NearestBody(body, s.pose, s.transl)
@@ -57,7 +75,23 @@ def _surface_errors(model: NeuralGIF, against: NeuralGIF | None, subject: Subjec
         columns[1].append(1000 * error.numpy())
         columns[2].append(1000 * other.numpy())
         columns[3].append(exact.argmax(1))
+        columns[4].append(1000 * nearest.query(s.surface_points)[0])
+        columns[5].append(_ambiguity(nearest, bone, s.surface_points))
     return tuple(np.concatenate(c) for c in columns)
+
+
+def _table(name: str, key: np.ndarray, bins: tuple[float, ...], error: np.ndarray, other: np.ndarray) -> None:
+    """Print mean |SDF| of the model (``error``) and of (a) (``other``) per bin of ``key``; the last
+    bin holds its upper end too (inf)."""
+    print(f"| {name} | share (%) | model SDF error (mm) | (a) SDF error (mm) | gap × share |")
+    print("|---|---:|---:|---:|---:|")
+    for low, high in itertools.pairwise(bins):
+        closed = high == bins[-1]
+        m = (key >= low) & ((key < high) | (closed & (key == high)))
+        if m.any():
+            mine, theirs, share = error[m].mean(), other[m].mean(), m.mean()
+            gap = (mine - theirs) * share
+            print(f"| {low:g}–{high:g} | {100 * share:.1f} | {mine:.3f} | {theirs:.3f} | {gap:.3f} |")
 
 
 def _main() -> None:
@@ -75,16 +109,13 @@ def _main() -> None:
     against = None if args.against is None else load_checkpoint(args.against).model
     if against is not None and against.skinning is not None:
         raise NgifError(f"{args.against} has f_w; --against takes an ablation-(a) model")
-    unposing, error, other, joint = _surface_errors(model, against, SubjectDir(args.data), args.every)
+    unposing, error, other, joint, body, ambiguity = _surface_errors(
+        model, against, SubjectDir(args.data), args.every
+    )
     print(f"{len(error)} scan-surface points; mean |SDF| {error.mean():.3f} mm, (a) {other.mean():.3f}")
-    print("| un-posing error (mm) | share (%) | model SDF error (mm) | (a) SDF error (mm) | gap × share |")
-    print("|---|---:|---:|---:|---:|")
-    for low, high in itertools.pairwise(_BINS_MM):
-        m = (unposing >= low) & (unposing < high)
-        if m.any():
-            mine, theirs, share = error[m].mean(), other[m].mean(), m.mean()
-            gap = (mine - theirs) * share
-            print(f"| {low:g}–{high:g} | {100 * share:.1f} | {mine:.3f} | {theirs:.3f} | {gap:.3f} |")
+    _table("un-posing error (mm)", unposing, _BINS_MM, error, other)
+    _table("distance to the body (mm)", body, _BODY_BINS_MM, error, other)
+    _table("other bone ÷ nearest vertex distance", ambiguity, _AMBIGUITY_BINS, error, other)
     names, counts = np.unique(joint[unposing > 5.0], return_counts=True)
     order = np.argsort(-counts)[:8]
     print("un-posed > 5 mm off, by joint:", ", ".join(f"{JOINT_NAMES[names[i]]} {counts[i]}" for i in order))

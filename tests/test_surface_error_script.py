@@ -1,4 +1,5 @@
-"""scripts/surface_error_by_unposing.py: a model's |SDF| at the scan's surface by its un-posing error."""
+"""scripts/surface_error_by_unposing.py: a model's |SDF| at the scan's surface by its un-posing error,
+its distance to the body and the ambiguity of its nearest body vertex."""
 
 import subprocess
 import sys
@@ -28,12 +29,19 @@ def test_bins_cover_every_surface_point_and_score_both_models(tiny_subject: Path
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
     points = int(lines[0].split()[0])
-    rows = [line.split("|")[1:-1] for line in lines if line.startswith("| ") and "–" in line]
-    shares = [float(row[1]) for row in rows]
-    assert points > 0 and rows and abs(sum(shares) - 100.0) < 0.1 * len(rows)
-    for row in rows:
-        model, theirs = float(row[2]), float(row[3])
-        assert model >= 0 and theirs >= 0
+    tables: list[list[list[str]]] = []  # by un-posing error, distance to the body, ambiguity
+    for line in lines:
+        if line.startswith("| ") and "share" in line:
+            tables.append([])
+        elif line.startswith("| ") and "–" in line:
+            tables[-1].append(line.split("|")[1:-1])
+    assert points > 0 and len(tables) == 3
+    for rows in tables:  # each table's bins hold every point once
+        shares = [float(row[1]) for row in rows]
+        assert rows and abs(sum(shares) - 100.0) < 0.1 * len(rows)
+        for row in rows:
+            model, theirs = float(row[2]), float(row[3])
+            assert model >= 0 and theirs >= 0
     assert lines[-1].startswith("un-posed > 5 mm off, by joint:")
     refused = _run(str(a), "--data", str(tiny_subject))  # (a) has no mapping of its own to bin by
     assert refused.returncode != 0 and "has no f_w" in refused.stderr
