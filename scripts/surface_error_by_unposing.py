@@ -39,13 +39,13 @@ _AMBIGUITY_BINS = (1.0, 1.25, 1.5, 2.0, 3.0, np.inf)
 _NEIGHBOURS = 64
 
 
-def _ambiguity(nearest: NearestBody, bone: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """[N]: distance to the nearest posed vertex of another main bone (``bone`` [V]; inf if none of
-    the nearest 64 is) ÷ distance to the nearest vertex."""
+def _ambiguity(nearest: NearestBody, bone: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """[N] each: distance to the nearest posed vertex, and the distance to the nearest one of
+    another main bone (``bone`` [V]; inf if none of the nearest 64 is) ÷ that distance."""
     distance, index = nearest.tree.query(np.asarray(points, dtype=np.float64), k=_NEIGHBOURS, workers=-1)
     main = bone[index]
     other = np.where(main != main[:, :1], distance, np.inf).min(axis=1)
-    return other / np.maximum(distance[:, 0], 1e-9)
+    return distance[:, 0], other / np.maximum(distance[:, 0], 1e-9)
 
 
 def _surface_errors(model: NeuralGIF, against: NeuralGIF | None, subject: SubjectDir, every: int):
@@ -75,8 +75,9 @@ def _surface_errors(model: NeuralGIF, against: NeuralGIF | None, subject: Subjec
         columns[1].append(1000 * error.numpy())
         columns[2].append(1000 * other.numpy())
         columns[3].append(exact.argmax(1))
-        columns[4].append(1000 * nearest.query(s.surface_points)[0])
-        columns[5].append(_ambiguity(nearest, bone, s.surface_points))
+        gap, ambiguity = _ambiguity(nearest, bone, s.surface_points)
+        columns[4].append(1000 * gap)
+        columns[5].append(ambiguity)
     return tuple(np.concatenate(c) for c in columns)
 
 

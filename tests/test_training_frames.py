@@ -131,7 +131,7 @@ def test_garment_reach_keeps_scan_points_near_the_body(tiny_subject: Path) -> No
         assert np.array_equal(garment, np.resize(near, garment.shape))
 
 
-def test_garment_weights_must_name_a_target(tiny_subject: Path) -> None:
+def test_garment_weights_must_name_a_target() -> None:
     """An unknown `train.garment_weights` is a config error, before any data is read."""
     config = smoke_config()
     bad = replace(config, train=replace(config.train, garment_unposing=True, garment_weights="closest"))
