@@ -236,17 +236,33 @@ def test_export_then_serve_round_trip(exported, trained: Path, tmp_path: Path) -
     assert np.median(cosine) > 1 - 1e-5
 
 
+def _assert_same_export(fresh: Path, bundled: Path) -> None:
+    """The same graph bytes and metadata, but the reference outputs onnxruntime recorded at export:
+    its kernels round differently on another CPU (AVX2 against AVX-512: 4e-8 m of SDF)."""
+    graphs, metadata = [], []
+    for path in (fresh, bundled):
+        model = onnx.load(str(path))
+        metadata.append({p.key: p.value for p in model.metadata_props})
+        del model.metadata_props[:]
+        graphs.append(model.SerializeToString())
+    assert graphs[0] == graphs[1], f"the bundled {bundled.name} is not this checkpoint's export"
+    references = [json.loads(m.pop(REFERENCE_KEY)) for m in metadata]
+    assert metadata[0] == metadata[1]
+    assert references[0].keys() == references[1].keys()
+    for key, value in references[0].items():
+        recorded = np.asarray(references[1][key], dtype=np.float64)
+        assert np.allclose(np.asarray(value, dtype=np.float64), recorded, rtol=0, atol=1e-6), key
+
+
 def test_the_committed_checkpoint_exports_and_serves_the_bundled_mesh(tmp_path: Path) -> None:
     """A fresh ngif-export of the committed tight checkpoint, in the real server, gives the same GLB
-    mesh as the bundled graph does (and the same graph bytes)."""
+    mesh as the bundled graph does (and the same graph)."""
     repo = Path(__file__).resolve().parents[1]
     fresh = tmp_path / "tight.onnx"
     r = _export(repo / "models" / "tight" / "model.pt", fresh, "--parity-points", "2000")
     assert r.returncode == 0, r.stderr
     bundled = repo / "ngif_serve" / "models" / "tight.onnx"
-    assert fresh.read_bytes() == bundled.read_bytes(), (
-        "the bundled tight.onnx is not this checkpoint's export"
-    )
+    _assert_same_export(fresh, bundled)
     pose = parity_poses()["moderate"].tolist()
     meshes = []
     for model in (fresh, bundled):
