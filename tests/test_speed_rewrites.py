@@ -1,5 +1,9 @@
 """Each formula rewritten for onnxruntime's speed equals the plain formula it replaces."""
 
+from pathlib import Path
+
+import numpy as np
+import onnxruntime
 import pytest
 import torch
 
@@ -7,6 +11,7 @@ from ngif_train.model.affine import apply_3x3
 from ngif_train.model.config import PriorConfig
 from ngif_train.model.encoding import PositionalEncoding
 from ngif_train.model.features import joint_distances, weighted_pose
+from ngif_train.model.first_argmin import first_argmin
 from ngif_train.model.skinning_prior import SkinningPrior
 
 GEN = torch.Generator().manual_seed(0)
@@ -82,3 +87,28 @@ def test_multiply_and_sum_is_the_3x3_matrix_product(dtype: torch.dtype, toleranc
     matrices, vectors = _randn(2, 1000, 3, 3).to(dtype), _randn(2, 1000, 3).to(dtype)
     plain = (matrices @ vectors[..., None])[..., 0]
     assert torch.allclose(apply_3x3(matrices, vectors), plain, rtol=tolerance, atol=tolerance)
+
+
+class _FirstArgmin(torch.nn.Module):
+    def forward(self, values: torch.Tensor) -> torch.Tensor:
+        return first_argmin(values)
+
+
+@pytest.mark.parametrize("size", [2048, 2000, 7])
+@pytest.mark.parametrize("tied", [False, True])
+def test_first_argmin_is_argmin_with_ties_to_the_first(size: int, tied: bool, tmp_path: Path) -> None:
+    """In torch and in onnxruntime (traced at one number of rows, run at another); tied values are
+    whole numbers in [0, 4), so most rows hold their least value more than once."""
+    values = torch.randint(0, 4, (2, 300, size), generator=GEN).double() if tied else _randn(2, 300, size)
+    repeated = (values == values.amin(-1, keepdim=True)).sum(-1).gt(1).double().mean()
+    assert repeated > 0.5 if tied else repeated == 0
+    assert torch.equal(first_argmin(values), values.argmin(-1))
+    path = tmp_path / "first_argmin.onnx"
+    torch.onnx.export(
+        _FirstArgmin(), (values[:, :16],), str(path), dynamo=False, opset_version=17,
+        input_names=["values"], output_names=["index"],
+        dynamic_axes={"values": {1: "n"}, "index": {1: "n"}},
+    )  # fmt: skip
+    served = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    (index,) = served.run(None, {"values": values.numpy()})
+    assert np.array_equal(index, values.argmin(-1).numpy())

@@ -52,6 +52,7 @@ from ngif_train.model.affine import apply_3x3
 from ngif_train.model.anchor_prior import farthest_points
 from ngif_train.model.config import BodyFillConfig
 from ngif_train.model.features import squared_distances
+from ngif_train.model.first_argmin import first_argmin
 from ngif_train.model.shape_fit import fit_linear_in_betas
 
 _BURIED = 0.5  # winding number of another part above this: the vertex lies inside that part
@@ -179,7 +180,7 @@ class BodyFill(torch.nn.Module):
         labels = torch.arange(int(self.part.max()) + 1, dtype=self.part.dtype)
         key = (self.part[:, None] == labels).double().expand(anchors.shape[0], -1, -1) * _APART**0.5
         squared = squared_distances(anchors.double(), anchors.double(), keys=(key, key))
-        nearest = squared.argmin(-1)  # (B, V): the nearest anchor of another part
+        nearest = first_argmin(squared)  # (B, V): the nearest anchor of another part
         return self._bound(anchors, anchors, normals, nearest) < self.margin[nearest]
 
     def _bound(
@@ -199,5 +200,5 @@ class BodyFill(torch.nn.Module):
         (B, 10) for a multi-shape fill)."""
         anchors, normals = self.posed(transforms, betas)
         p = points - transforms[:, None, 0, :3, 3]  # about the root: small numbers whatever the place
-        nearest = squared_distances(p.double(), anchors.double()).argmin(-1)  # (B, N)
+        nearest = first_argmin(squared_distances(p.double(), anchors.double()))  # (B, N)
         return self._bound(p, anchors, normals, nearest)
