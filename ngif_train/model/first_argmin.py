@@ -19,7 +19,9 @@ def first_argmin(values: torch.Tensor) -> torch.Tensor:
     size = values.shape[-1]
     if size % RUN:
         values = torch.nn.functional.pad(values, (0, RUN - size % RUN), value=torch.inf)
-    runs = values.unflatten(-1, (-1, RUN))  # (..., M / RUN, RUN)
+    # (..., M / RUN, RUN). A reshape to a target of known length and an index, not unflatten and
+    # squeeze: their traced graphs leave OpenVINO without the rank the ArgMins need
+    runs = values.reshape(*values.shape[:-1], -1, RUN)
     run = runs.amin(-1).argmin(-1, keepdim=True)  # (..., 1): the first run holding the least
-    chosen = torch.gather(runs, -2, run[..., None].expand_as(runs[..., :1, :])).squeeze(-2)
+    chosen = torch.gather(runs, -2, run[..., None].expand_as(runs[..., :1, :]))[..., 0, :]
     return run.squeeze(-1) * RUN + chosen.argmin(-1)
