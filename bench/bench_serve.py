@@ -8,7 +8,8 @@ requests; goal at 256³: ≤ 1.0) with the per-stage breakdown from
 ``Server-Timing``; network queries against dense grids; the normal stage's share of a request;
 throughput at client concurrency 1, 2, 4 (``--throughput-requests 0``: none); a table of the
 devices side by side; and last, per viewer preset at 256³, the SDF queries against the fewest
-that give the mesh (``--dense``: taken from the dense grid, whose mesh is compared face for face).
+that give the mesh (``--dense``: taken from the dense grid, whose served mesh, cavities filled, is
+compared face for face).
 
     python bench/bench_serve.py                      # the fake model (tests/serve/fake_model.py)
     python bench/bench_serve.py --fake-mlp-width 256 # fake with ≈1 MFLOP/point of MLP per branch
@@ -39,10 +40,11 @@ from yardstick import Yardstick, measure_yardstick
 
 from ngif_serve.api.settings import Settings
 from ngif_serve.engine.backends import BACKENDS
+from ngif_serve.engine.cavities import fill_cavities
 from ngif_serve.engine.extraction import crossed_corners, sample_sdf
 from ngif_serve.engine.graph_cut import prune_to_outputs
 from ngif_serve.engine.grid import plan_grid
-from ngif_serve.engine.meshing import extract_mesh
+from ngif_serve.engine.meshing import Mesh, extract_mesh
 from ngif_serve.engine.model_file import read_model
 from ngif_serve.engine.runtime import Body, GraphSession, ModelRuntime, load_runtime
 
@@ -153,19 +155,28 @@ def minimum_queries(model: Path, device: str, resolution: int, dense: bool) -> N
             values = plan.dense(sdf)
             minimum = crossed_corners(values)
             band, full = extract_mesh(plan, field.values, field.cell_mask), extract_mesh(plan, values, None)
-            same = np.array_equal(band.faces, full.faces) and np.allclose(
-                band.vertices, full.vertices, atol=1e-6
-            )
+            served, dense_served = fill_cavities(band, plan), fill_cavities(full, plan)
             note = (
-                "   mesh = dense"
-                if same
-                else f"   mesh ≠ dense ({len(band.faces)} vs {len(full.faces)} faces)"
+                "   served mesh = dense"
+                if _same_mesh(served, dense_served)
+                else f"   served mesh ≠ dense ({len(served.faces)} vs {len(dense_served.faces)} faces)"
             )
+            if not _same_mesh(band, full):  # e.g. a cavity's speck the band's bound did not reach
+                note += f", before the cavity fill {len(band.faces)} vs {len(full.faces)}"
         print(
             f"    {name:8s} {field.queries:9,} queries  minimum {minimum:9,}  {field.queries / minimum:5.2f}×"
             f"   per level {field.queries_per_level}{note}"
             f"   (every child's corners at once: {whole.queries / minimum:4.2f}×)"
         )
+
+
+def _same_mesh(a: Mesh, b: Mesh) -> bool:
+    """Face for face, vertices within 1e-6 m."""
+    return (
+        a.faces.shape == b.faces.shape
+        and np.array_equal(a.faces, b.faces)
+        and np.allclose(a.vertices, b.vertices, atol=1e-6)
+    )
 
 
 def _timed(fn: Callable[[], object]) -> float:

@@ -12,10 +12,15 @@ of 2 and more near their small spurious fragments, which a bound of 1 would miss
 closed over the surface: any cell face with a sign change brings in the cell beyond it, until
 none is missing, so each surface component found is found whole. Those cells go to marching
 cubes; every node of them is evaluated, and no other.
-Above the finest level a child's corners are evaluated in phases (``phased``): its parent's centre,
-then the parent's face centres, then its edge midpoints; after each phase a child goes no further
-when its known corners already cull every one of its octants at the next level. Such a child adds
-no cell there, so the cells meshed and their values are those of evaluating every corner at once.
+A child's corners are evaluated in phases (``phased``): its parent's centre, then the parent's face
+centres, then its edge midpoints. Above the finest level, after each phase a child goes no further
+when its known corners already cull every one of its octants at the next level; such a child adds
+no cell there, so the cells meshed are those of evaluating every corner at once. At the finest
+level a cell goes no further when its known corners share a sign and each unknown corner lies
+within reach of a known one (the cell's bound × their distance): where the field keeps that bound,
+no corner can change sign, and the crossed cells and the mesh are again those of evaluating every
+corner. A field steeper than its bound inside one cell can lose a speck there that all corners
+would show (the surface closure restores it where it touches the rest).
 ``lipschitz=0, fine_lipschitz=0, close=False`` is the sign-change-only rule (misses thin parts).
 """
 
@@ -153,6 +158,47 @@ def _phased_corners(
     return children[alive], sampler.flat[lin[:, alive]]
 
 
+# A finest-level cell's corner at role r is its corner r XOR its octant: role 0 is its parent's
+# corner, 7 the parent's centre; PARENT_OFFSET[r, r'] is also the squared distance (in cells)
+# between the corners at roles r and r'.
+ROLE_PHASES = ([7], [3, 5, 6], [1, 2, 4])  # parent centre, face centres, edge midpoints
+
+
+def _settled(known: np.ndarray, roles: list[int], reach: np.ndarray) -> np.ndarray:
+    """[M]: cells whose corners cannot change sign, from the values ``known`` [R,M] of their corners
+    at ``roles``: these share a sign, and each other corner is within the reach of one of them
+    farther from zero (``reach`` [4,M]: the bound × the distance, by squared distance in cells)."""
+    distance = np.abs(known)
+    settled = (known > 0).all(axis=0) | (known < 0).all(axis=0)
+    for other in sorted(set(range(8)) - set(roles)):
+        covered = np.zeros(known.shape[1], dtype=bool)
+        for row, role in enumerate(roles):
+            covered |= distance[row] > reach[PARENT_OFFSET[role, other]]
+        settled &= covered
+    return settled
+
+
+def _phased_fine_corners(
+    sampler: _Sampler, children: np.ndarray, octants: np.ndarray, scale: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Finest-level cells [M,3] (``octants`` [M], each one's index in CORNERS; ``scale`` [M] the
+    bound × the voxel) and their corner values [8,M'], evaluated parent centre first, then face
+    centres, then edge midpoints, dropping after each phase the cells ``_settled`` by their known
+    corners (the parent's are known)."""
+    roles = np.arange(8)[:, None] ^ octants[None, :]  # [r, M]: the corner at role r
+    lin = (CORNERS @ sampler.steps)[roles] + _linear(children, sampler.steps)[None, :]
+    reach = np.nextafter((np.sqrt(np.arange(4.0))[:, None] * scale[None, :]).astype(np.float32), np.inf)
+    alive = np.arange(len(children))
+    known = [0]
+    for phase in ROLE_PHASES:
+        sampler.evaluate(lin[phase].reshape(-1))
+        known = known + phase
+        if len(known) < 8:
+            keep = ~_settled(sampler.flat[lin[known]], known, reach)
+            lin, reach, alive = lin[:, keep], reach[:, keep], alive[keep]
+    return children[alive], sampler.corners(children[alive], 1, evaluate=False)
+
+
 def _dilate(cells: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     """Cells [M,3] plus their 26 neighbours, inside ``shape``."""
     grid = np.zeros(tuple(n + 2 for n in shape), dtype=bool)
@@ -243,6 +289,7 @@ def sample_sdf(
             parents = bound == value
             keep[:, parents] = _held(distance[:, parents], _reach(value, stride, plan.voxel))
         octants = np.broadcast_to(np.arange(8)[:, None], keep.shape)[keep]
+        child_bound = np.broadcast_to(bound[None, :], keep.shape)[keep]
         children = children[keep]
         # the bounds the next level may cull these children's octants with (0 culls nothing)
         next_bounds = (
@@ -253,6 +300,8 @@ def sample_sdf(
         if phased and stride > 1 and min(next_bounds) > 0:
             reach = _reach(max(next_bounds), stride // 2, plan.voxel)
             children, corners = _phased_corners(sampler, children, octants, stride, reach)
+        elif phased and stride == 1 and (child_bound > 0).all():
+            children, corners = _phased_fine_corners(sampler, children, octants, child_bound * plan.voxel)
         else:
             corners = sampler.corners(children, stride)
         if stride == 1:

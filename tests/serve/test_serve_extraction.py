@@ -15,7 +15,14 @@ import trimesh
 from fake_model import POSES
 
 from ngif_serve.api.settings import Settings
-from ngif_serve.engine.extraction import CORNERS, crossed_corners, sample_sdf
+from ngif_serve.engine.extraction import (
+    CORNERS,
+    ROLE_PHASES,
+    SampledField,
+    _settled,
+    crossed_corners,
+    sample_sdf,
+)
 from ngif_serve.engine.grid import GridPlan, plan_grid
 from ngif_serve.engine.meshing import EmptySurfaceError, Mesh, extract_mesh
 from ngif_serve.engine.model_file import read_model
@@ -120,9 +127,10 @@ def test_queries_vs_dense_at_256(runtime: ModelRuntime) -> None:
 
 
 def test_phased_corners_mesh_the_same_cells_with_fewer_queries(runtime: ModelRuntime) -> None:
-    """Evaluating the coarse levels' corners in phases skips only children that add no cell below:
-    the cells meshed, their values and the mesh are those of evaluating every corner at once, from
-    a subset of its nodes, on the fake body and on a field with a steep speck."""
+    """Evaluating corners in phases skips only cells that cannot cross the surface: the crossed
+    cells, their values and the mesh are those of evaluating every corner at once, from a subset of
+    its nodes, with fewer queries at every level below the top, on the fake body and on a field
+    with a steep speck."""
 
     def speck(p: np.ndarray) -> np.ndarray:
         sphere = np.linalg.norm(p, axis=1) - 0.2
@@ -142,18 +150,53 @@ def test_phased_corners_mesh_the_same_cells_with_fewer_queries(runtime: ModelRun
             sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz, phased=flag)
             for flag in (True, False)
         )
-        np.testing.assert_array_equal(phased.cell_mask, whole.cell_mask)
-        meshed = _corner_nodes(whole.cell_mask)  # equal but for the last bits of a batched evaluation
+        crossed = _crossed_mask(whole)
+        np.testing.assert_array_equal(_crossed_mask(phased), crossed)
+        assert not (phased.cell_mask & ~whole.cell_mask).any()  # cells it meshes, none new
+        meshed = _corner_nodes(crossed)  # equal but for the last bits of a batched evaluation
         np.testing.assert_allclose(
             phased.values.reshape(-1)[meshed], whole.values.reshape(-1)[meshed], atol=1e-6
         )
         a, b = (extract_mesh(plan, f.values, f.cell_mask) for f in (phased, whole))
         np.testing.assert_array_equal(a.faces, b.faces)
+        np.testing.assert_allclose(a.vertices, b.vertices, atol=1e-6)
         assert not (~np.isnan(phased.values) & np.isnan(whole.values)).any()  # a subset of its nodes
-        coarse = [sum(f.queries_per_level[1:-1]) for f in (phased, whole)]  # below the top, above the finest
-        assert coarse[0] < 0.9 * coarse[1]
-        assert phased.queries < whole.queries
         assert phased.queries_per_level[0] == whole.queries_per_level[0]  # the top level is whole
+        for level in range(1, len(whole.queries_per_level)):
+            assert phased.queries_per_level[level] < 0.95 * whole.queries_per_level[level]
+
+
+def test_a_settled_cell_never_changes_sign() -> None:
+    """The finest level's rule on random cells of true distance fields (gradient norm 1): known
+    corners that settle a cell leave no sign change among all its corners, and the rule settles
+    a good share of the cells the corners do not cross."""
+    rng = np.random.default_rng(0)
+    voxel, count = 0.01, 20000
+    origins = rng.uniform(-0.1, 0.1, (count, 3))
+    centres, radii = rng.uniform(-0.1, 0.1, (count, 3)), rng.uniform(0.0, 0.1, count)
+    octants = rng.integers(0, 8, count)
+    roles = np.arange(8)[:, None] ^ octants[None, :]  # [r, M]: the corner at role r
+    points = origins[None] + CORNERS[roles] * voxel  # [r, M, 3]
+    values = (np.linalg.norm(points - centres[None], axis=-1) - radii[None]).astype(np.float32)
+    crosses = (values.min(axis=0) <= 0) & (values.max(axis=0) >= 0)
+    reach = np.nextafter(
+        (np.sqrt(np.arange(4.0))[:, None] * np.full((1, count), voxel)).astype(np.float32), np.inf
+    )
+    known = [0]
+    for phase in ROLE_PHASES[:-1]:
+        known = known + phase
+        settled = _settled(values[known], known, reach)
+        assert not (settled & crosses).any()
+        assert settled.sum() > 0.3 * (~crosses).sum()
+
+
+def _crossed_mask(field: SampledField) -> np.ndarray:
+    """``field.cell_mask`` (at each cell's far corner) where the cell's corners change sign."""
+    far = np.argwhere(field.cell_mask)
+    values = np.stack([field.values[tuple((far - corner).T)] for corner in CORNERS])
+    crossed = np.zeros_like(field.cell_mask)
+    crossed[tuple(far[(values.min(axis=0) <= 0) & (values.max(axis=0) >= 0)].T)] = True
+    return crossed
 
 
 def _corner_nodes(cell_mask: np.ndarray) -> np.ndarray:
