@@ -132,71 +132,65 @@ def _reach(bound: float, stride: int, voxel: float) -> np.ndarray:
 
 
 def _held(distance: np.ndarray, reach: np.ndarray) -> np.ndarray:
-    """[o, M]: octant o of cells with corner distances ``distance`` [8,M] (NaN: not evaluated) may
-    hold surface: no known corner c is farther from it than ``reach`` [o, c] allows."""
-    held = np.ones((8, distance.shape[1]), dtype=bool)
-    for c in range(8):
+    """[o, M]: octant o of cells with corner distances ``distance`` [C,M] (NaN: not evaluated) may
+    hold surface: no corner c is farther from it than ``reach`` [o, c] allows."""
+    held = np.ones((len(reach), distance.shape[1]), dtype=bool)
+    for c in range(len(distance)):
         held &= ~(distance[c][None, :] > reach[:, c, None])
     return held
 
 
+# A child's corner at role r is its corner r XOR its octant: role 0 is its parent's corner, 7 the
+# parent's centre, 3, 5 and 6 the parent's face centres, 1, 2 and 4 its edge midpoints. XOR with
+# the octant mirrors the cell, so PARENT_OFFSET and CHILD_REACH read the same by role.
+ROLE_PHASES = ([7], [3, 5, 6], [1, 2, 4])
+Settled = Callable[[np.ndarray, list[int], np.ndarray], np.ndarray]
+
+
 def _phased_corners(
-    sampler: _Sampler, children: np.ndarray, octants: np.ndarray, stride: int, reach: np.ndarray
+    sampler: _Sampler, children: np.ndarray, octants: np.ndarray, stride: int, settled: Settled
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The children [M,3] (in ``stride`` units; ``octants`` [M], each one's index in CORNERS) whose
-    octants the next level may keep (``reach`` [o, c] at the next level's bound), and their corner
-    values [8,M']. Corners are evaluated parent centre first, then face centres, then edge
-    midpoints (the parent's own corners are known), dropping after each phase the children whose
-    known corners cull every octant."""
-    lin = sampler.corner_nodes(children, stride)
-    alive = np.arange(len(children))
-    for offset in (3, 2, 1):
-        cell, corner = np.nonzero(PARENT_OFFSET[octants[alive]] == offset)
-        sampler.evaluate(lin[corner, alive[cell]])
-        if offset > 1:
-            alive = alive[_held(np.abs(sampler.flat[lin[:, alive]]), reach).any(axis=0)]
-    return children[alive], sampler.flat[lin[:, alive]]
-
-
-# A finest-level cell's corner at role r is its corner r XOR its octant: role 0 is its parent's
-# corner, 7 the parent's centre; PARENT_OFFSET[r, r'] is also the squared distance (in cells)
-# between the corners at roles r and r'.
-ROLE_PHASES = ([7], [3, 5, 6], [1, 2, 4])  # parent centre, face centres, edge midpoints
-
-
-def _settled(known: np.ndarray, roles: list[int], reach: np.ndarray) -> np.ndarray:
-    """[M]: cells whose corners cannot change sign, from the values ``known`` [R,M] of their corners
-    at ``roles``: these share a sign, and each other corner is within the reach of one of them
-    farther from zero (``reach`` [4,M]: the bound × the distance, by squared distance in cells)."""
-    distance = np.abs(known)
-    settled = (known > 0).all(axis=0) | (known < 0).all(axis=0)
-    for other in sorted(set(range(8)) - set(roles)):
-        covered = np.zeros(known.shape[1], dtype=bool)
-        for row, role in enumerate(roles):
-            covered |= distance[row] > reach[PARENT_OFFSET[role, other]]
-        settled &= covered
-    return settled
-
-
-def _phased_fine_corners(
-    sampler: _Sampler, children: np.ndarray, octants: np.ndarray, scale: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Finest-level cells [M,3] (``octants`` [M], each one's index in CORNERS; ``scale`` [M] the
-    bound × the voxel) and their corner values [8,M'], evaluated parent centre first, then face
-    centres, then edge midpoints, dropping after each phase the cells ``_settled`` by their known
-    corners (the parent's are known)."""
+    """The children [M,3] (in ``stride`` units; ``octants`` [M], each one's index in CORNERS) that
+    go on, and their corner values [8,M']. Corners are evaluated by role, phase after phase (the
+    parent's own are known); after each phase but the last, ``settled(values, roles, index)``
+    names the children that go no further, from the values [R,M''] of their corners at ``roles``
+    (``index``: theirs in ``children``)."""
     roles = np.arange(8)[:, None] ^ octants[None, :]  # [r, M]: the corner at role r
-    lin = (CORNERS @ sampler.steps)[roles] + _linear(children, sampler.steps)[None, :]
-    reach = np.nextafter((np.sqrt(np.arange(4.0))[:, None] * scale[None, :]).astype(np.float32), np.inf)
+    lin = ((CORNERS * stride) @ sampler.steps)[roles] + _linear(children * stride, sampler.steps)[None, :]
     alive = np.arange(len(children))
     known = [0]
     for phase in ROLE_PHASES:
         sampler.evaluate(lin[phase].reshape(-1))
         known = known + phase
         if len(known) < 8:
-            keep = ~_settled(sampler.flat[lin[known]], known, reach)
-            lin, reach, alive = lin[:, keep], reach[:, keep], alive[keep]
-    return children[alive], sampler.corners(children[alive], 1, evaluate=False)
+            keep = ~settled(sampler.flat[lin[known]], known, alive)
+            lin, alive = lin[:, keep], alive[keep]
+    return children[alive], sampler.corners(children[alive], stride, evaluate=False)
+
+
+def _culled_below(reach: np.ndarray) -> Settled:
+    """Above the finest level: children whose known corners cull every octant at the next level
+    (``reach`` [o, c] at its bound)."""
+    return lambda values, roles, _: ~_held(np.abs(values), reach[:, roles]).any(axis=0)
+
+
+def _no_sign_change(scale: np.ndarray) -> Settled:
+    """At the finest level: cells (``scale`` [M]: each one's bound × the voxel) whose known corners
+    share a sign while each unknown corner is within the bound × its distance of a known one
+    farther from zero, so that no corner can change sign."""
+    reach = np.nextafter((np.sqrt(np.arange(4.0))[:, None] * scale[None, :]).astype(np.float32), np.inf)
+
+    def settled(values: np.ndarray, roles: list[int], index: np.ndarray) -> np.ndarray:
+        distance, within = np.abs(values), reach[:, index]  # by squared distance in cells
+        done = (values > 0).all(axis=0) | (values < 0).all(axis=0)
+        for other in sorted(set(range(8)) - set(roles)):
+            covered = np.zeros(len(index), dtype=bool)
+            for row, role in enumerate(roles):
+                covered |= distance[row] > within[PARENT_OFFSET[role, other]]
+            done &= covered
+        return done
+
+    return settled
 
 
 def _dilate(cells: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
@@ -299,9 +293,10 @@ def sample_sdf(
         )
         if phased and stride > 1 and min(next_bounds) > 0:
             reach = _reach(max(next_bounds), stride // 2, plan.voxel)
-            children, corners = _phased_corners(sampler, children, octants, stride, reach)
+            children, corners = _phased_corners(sampler, children, octants, stride, _culled_below(reach))
         elif phased and stride == 1 and (child_bound > 0).all():
-            children, corners = _phased_fine_corners(sampler, children, octants, child_bound * plan.voxel)
+            settled = _no_sign_change(child_bound * plan.voxel)
+            children, corners = _phased_corners(sampler, children, octants, 1, settled)
         else:
             corners = sampler.corners(children, stride)
         if stride == 1:

@@ -19,7 +19,7 @@ from ngif_serve.engine.extraction import (
     CORNERS,
     ROLE_PHASES,
     SampledField,
-    _settled,
+    _no_sign_change,
     crossed_corners,
     sample_sdf,
 )
@@ -179,13 +179,11 @@ def test_a_settled_cell_never_changes_sign() -> None:
     points = origins[None] + CORNERS[roles] * voxel  # [r, M, 3]
     values = (np.linalg.norm(points - centres[None], axis=-1) - radii[None]).astype(np.float32)
     crosses = (values.min(axis=0) <= 0) & (values.max(axis=0) >= 0)
-    reach = np.nextafter(
-        (np.sqrt(np.arange(4.0))[:, None] * np.full((1, count), voxel)).astype(np.float32), np.inf
-    )
+    rule = _no_sign_change(np.full(count, voxel))  # a bound of 1
     known = [0]
     for phase in ROLE_PHASES[:-1]:
         known = known + phase
-        settled = _settled(values[known], known, reach)
+        settled = rule(values[known], known, np.arange(count))
         assert not (settled & crosses).any()
         assert settled.sum() > 0.3 * (~crosses).sum()
 
