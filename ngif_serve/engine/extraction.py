@@ -257,7 +257,8 @@ def sample_sdf(
     phased: bool = True,
 ) -> SampledField:
     """Sample ``sdf`` at every node of every cell the surface may cross (see module docstring);
-    ``phased=False`` evaluates every child's corners at once (the same mesh, more queries)."""
+    ``phased=False`` evaluates every child's corners at once (more queries; the same mesh where the
+    field keeps its bounds)."""
     sampler = _Sampler(plan, sdf)
     sampler.begin_level()
     stride = plan.coarse_stride
