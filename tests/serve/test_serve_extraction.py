@@ -166,6 +166,33 @@ def test_phased_corners_mesh_the_same_cells_with_fewer_queries(runtime: ModelRun
             assert phased.queries_per_level[level] < 0.95 * whole.queries_per_level[level]
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_phases_equal_every_corner_on_fields_that_keep_the_bound(seed: int) -> None:
+    """Unions of random spheres and thin shells (true distances, gradient norm 1) at 128³: the
+    phased band crosses the same cells with the same values as evaluating every corner, from
+    fewer queries (40 seeds tried by hand: all equal, 9–10 % fewer)."""
+    rng = np.random.default_rng(seed)
+    centres, radii = rng.uniform(-0.25, 0.25, (12, 3)), rng.uniform(0.004, 0.08, 12)
+    shells = rng.random(12) < 0.3  # |‖p − c‖ − r| − 2 mm: thin shells, two surfaces a few voxels apart
+
+    def sdf(p: np.ndarray) -> np.ndarray:
+        d = np.linalg.norm(p[:, None, :] - centres[None], axis=-1) - radii[None]
+        d = np.where(shells[None], np.abs(d) - 0.002, d)
+        return d.min(axis=1).astype(np.float32)
+
+    plan = plan_grid(np.array([[-0.3, -0.3, -0.3], [0.3, 0.3, 0.3]]), 0.05, 128)
+    settings = Settings()
+    phased, whole = (
+        sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz, phased=flag)
+        for flag in (True, False)
+    )
+    crossed = _crossed_mask(whole)
+    np.testing.assert_array_equal(_crossed_mask(phased), crossed)
+    meshed = _corner_nodes(crossed)
+    np.testing.assert_array_equal(phased.values.reshape(-1)[meshed], whole.values.reshape(-1)[meshed])
+    assert phased.queries < 0.95 * whole.queries
+
+
 def test_a_settled_cell_never_changes_sign() -> None:
     """The finest level's rule on random cells of true distance fields (gradient norm 1): known
     corners that settle a cell leave no sign change among all its corners, and the rule settles
