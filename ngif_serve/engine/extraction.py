@@ -165,7 +165,8 @@ def _phased_corners(
         if len(known) < 8:
             keep = ~settled(sampler.flat[lin[known]], known, alive)
             lin, alive = lin[:, keep], alive[keep]
-    return children[alive], sampler.corners(children[alive], stride, evaluate=False)
+    children = children[alive]
+    return children, sampler.corners(children, stride, evaluate=False)
 
 
 def _culled_below(reach: np.ndarray) -> Settled:
@@ -284,7 +285,6 @@ def sample_sdf(
             parents = bound == value
             keep[:, parents] = _held(distance[:, parents], _reach(value, stride, plan.voxel))
         octants = np.broadcast_to(np.arange(8)[:, None], keep.shape)[keep]
-        child_bound = np.broadcast_to(bound[None, :], keep.shape)[keep]
         children = children[keep]
         # the bounds the next level may cull these children's octants with (0 culls nothing)
         next_bounds = (
@@ -295,9 +295,9 @@ def sample_sdf(
         if phased and stride > 1 and min(next_bounds) > 0:
             reach = _reach(max(next_bounds), stride // 2, plan.voxel)
             children, corners = _phased_corners(sampler, children, octants, stride, _culled_below(reach))
-        elif phased and stride == 1 and (child_bound > 0).all():
-            settled = _no_sign_change(child_bound * plan.voxel)
-            children, corners = _phased_corners(sampler, children, octants, 1, settled)
+        elif phased and stride == 1 and (bound > 0).all():  # a bound of 0 keeps every octant
+            scale = np.broadcast_to(bound[None, :] * plan.voxel, keep.shape)[keep]  # per child
+            children, corners = _phased_corners(sampler, children, octants, 1, _no_sign_change(scale))
         else:
             corners = sampler.corners(children, stride)
         if stride == 1:
