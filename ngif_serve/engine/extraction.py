@@ -64,7 +64,6 @@ class _Sampler:
         self.sdf = sdf
         self.values = np.full(plan.node_shape, np.nan, dtype=np.float32)
         self.flat = self.values.reshape(-1)
-        self.scratch = np.empty(self.flat.shape, dtype=np.int32)  # for `_distinct` (never read unset)
         _, ny, nz = plan.node_shape
         self.steps = np.array([ny * nz, nz, 1], dtype=np.int64)  # linear index of a node = index @ steps
         self.queries_per_level: list[int] = []
@@ -87,7 +86,11 @@ class _Sampler:
 
     def evaluate(self, lin: np.ndarray) -> None:
         """Evaluate the nodes ``lin`` (linear indices, repeats allowed) not evaluated yet."""
-        todo = _distinct(lin[np.isnan(self.flat[lin])], self.scratch)
+        todo = lin[np.isnan(self.flat[lin])]
+        # the slots of nodes not evaluated yet serve as `_distinct`'s scratch (int32 views of their
+        # floats): each slot it writes is one of ``todo``'s, whose value is written next. A scratch
+        # array of its own would cost a page fault per page of the grid it touches first.
+        todo = _distinct(todo, self.flat.view(np.int32))
         if todo.size:
             index = np.stack(np.unravel_index(todo, self.plan.node_shape), axis=-1)
             self.flat[todo] = self.sdf(self.plan.points(index))
@@ -228,9 +231,8 @@ def _close_surface(sampler: _Sampler, cells: np.ndarray, corners: np.ndarray) ->
     of each surface component that already has a cell in the set, whatever the field's gradient.
     """
     shape = sampler.plan.cells
-    member = np.zeros(math.prod(shape), dtype=bool)
-    member[np.ravel_multi_index(cells.T, shape)] = True
-    scratch = np.empty(member.shape, dtype=np.int32)
+    member = np.zeros(sampler.flat.shape, dtype=bool)  # by each cell's origin node
+    member[_linear(cells, sampler.steps)] = True
     found = [cells]
     while len(cells):
         grown = []
@@ -239,10 +241,10 @@ def _close_surface(sampler: _Sampler, cells: np.ndarray, corners: np.ndarray) ->
             beyond = cells[(values.min(axis=0) <= 0) & (values.max(axis=0) >= 0)]
             beyond[:, axis] += step
             grown.append(beyond[(beyond[:, axis] >= 0) & (beyond[:, axis] < shape[axis])])
-        lin = np.ravel_multi_index(np.concatenate(grown).T, shape)
-        lin = _distinct(lin[~member[lin]], scratch)  # per round: work in the cells reached only
+        lin = _linear(np.concatenate(grown), sampler.steps)
+        lin = np.unique(lin[~member[lin]])  # per round: work in the cells reached only (a few thousand)
         member[lin] = True
-        cells = np.stack(np.unravel_index(lin, shape), axis=-1)
+        cells = np.stack(np.unravel_index(lin, sampler.plan.node_shape), axis=-1)
         corners = sampler.corners(cells, 1)
         found.append(cells)
     return np.concatenate(found)

@@ -24,18 +24,37 @@ class Mesh:
     faces: np.ndarray  # uint32 [F,3], counter-clockwise seen from outside
 
 
+def _cells_box(cell_mask: np.ndarray) -> tuple[slice, ...] | None:
+    """The smallest box of nodes that holds every cell ``cell_mask`` marks (None: it marks none)."""
+    box = []
+    for axis in range(cell_mask.ndim):
+        marked = np.flatnonzero(cell_mask.any(axis=tuple(a for a in range(cell_mask.ndim) if a != axis)))
+        if not marked.size:
+            return None
+        box.append(slice(int(marked[0]) - 1, int(marked[-1]) + 1))  # a cell's mark is at its far corner
+    return tuple(box)
+
+
 def extract_mesh(plan: GridPlan, values: np.ndarray, cell_mask: np.ndarray | None) -> Mesh:
-    """Zero level set of node ``values`` (NaN = not sampled) on the cells of ``cell_mask``."""
-    volume = np.nan_to_num(values, nan=1.0)
+    """Zero level set of node ``values`` (NaN = not sampled) on the cells of ``cell_mask`` (None:
+    every cell). Marching cubes runs on the box of those cells only: the same triangles, in the same
+    order, without a pass over the nodes around it."""
+    box = tuple(slice(0, n) for n in values.shape) if cell_mask is None else _cells_box(cell_mask)
+    if box is None:
+        raise EmptySurfaceError("no cell of the sampled band holds surface")
+    volume = values[box]
+    volume = np.where(np.isnan(volume), np.float32(1.0), volume)
     if not (volume.min() < 0 < volume.max()):
         raise EmptySurfaceError("the surface does not cross the sampling box")
+    mask = None if cell_mask is None else np.ascontiguousarray(cell_mask[box])
     try:
-        verts, faces, _, _ = marching_cubes(volume, level=0.0, mask=cell_mask, allow_degenerate=False)
+        verts, faces, _, _ = marching_cubes(volume, level=0.0, mask=mask, allow_degenerate=False)
     except RuntimeError as exc:  # scikit-image: "No surface found at the given iso value."
         raise EmptySurfaceError("marching cubes found no surface") from exc
     if len(faces) == 0:
         raise EmptySurfaceError("marching cubes found no surface")
-    vertices = (plan.origin + verts.astype(np.float64) * plan.voxel).astype(np.float32)
+    corner = np.array([s.start for s in box], dtype=np.float64)
+    vertices = (plan.origin + (verts.astype(np.float64) + corner) * plan.voxel).astype(np.float32)
     return Mesh(vertices, faces.astype(np.uint32))
 
 
