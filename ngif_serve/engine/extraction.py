@@ -5,6 +5,12 @@ sign or any corner lies within the band ``|sdf| < L·diag/2`` (``L`` the assumed
 gradient norm: for ``|∇f| ≤ L`` a cell that holds surface always passes). Before its nodes are
 evaluated, a child cell is culled when some parent corner is farther from the surface than ``L``
 times its farthest distance to the child allows. The coarse active set is dilated by one cell.
+Level 0 refines and culls with a bound ``TOP_BAND_FACTOR`` times ``L``: a speck steeper than
+``L`` escapes a coarse cell more easily than a fine one. Where the field's slope is at most
+``(TOP_BAND_FACTOR − ½)·L`` (5 at ``L`` = 2), level 0 then keeps every child cell that a level 0
+at the children's stride would refine: such a child holds a point within ``L·d/2`` of zero (``d``
+its diagonal), which lies within ``d`` of the parent's nearest corner and within each corner's
+reach. It costs about 1 % more queries: the cells near the body refine under either bound.
 At the finest level children are culled with ``fine_lipschitz`` (1 is exact for a true SDF) where
 the field is no steeper than ``steep_slope`` along every edge of the parent cell, and with
 ``max(L, fine_lipschitz)`` where it is: learned fields are no true distances and reach gradients
@@ -37,6 +43,7 @@ from ngif_serve.engine.grid import GridPlan
 # The narrow band's gradient bounds: the server's defaults (--band-lipschitz), what ngif-eval meshes with.
 BAND_LIPSCHITZ = 2.0
 FINE_BAND_LIPSCHITZ = 1.0
+TOP_BAND_FACTOR = 3.0  # level 0's band: this × the band's bound (module docstring)
 STEEP_SLOPE = 1.2  # finest level: steeper parent cells keep the coarse bound (module docstring)
 SdfFn = Callable[[np.ndarray], np.ndarray]  # float32 [M,3] world points → float32 [M]
 CORNERS = np.array([(i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=np.int64)
@@ -268,14 +275,15 @@ def sample_sdf(
     shape = tuple(n // stride for n in plan.cells)
     cells = np.argwhere(np.ones(shape, dtype=bool))
     corners = sampler.corners(cells, stride)
+    top = TOP_BAND_FACTOR * lipschitz
     if stride > 1:
-        cells = _dilate(cells[_needs_refinement(corners, lipschitz * _diag(plan, stride) / 2)], shape)
+        cells = _dilate(cells[_needs_refinement(corners, top * _diag(plan, stride) / 2)], shape)
         corners = sampler.corners(cells, stride, evaluate=False)
     while stride > 1:
         stride //= 2
         sampler.begin_level()
         children = 2 * cells[None, :, :] + CORNERS[:, None, :]  # [o, M, 3]: octant-major, as corners
-        bound = np.full(len(cells), lipschitz)  # per parent
+        bound = np.full(len(cells), top if 2 * stride == plan.coarse_stride else lipschitz)  # per parent
         if stride == 1 and fine_lipschitz is not None:
             steep = _slope(corners, 2 * plan.voxel) > steep_slope
             bound = np.where(steep, max(lipschitz, fine_lipschitz), fine_lipschitz)

@@ -7,7 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-COARSE_CELLS = 32  # cells along the longest axis at the coarsest level
+# cells along the longest axis at the coarsest level, whose wider band (extraction.TOP_BAND_FACTOR)
+# keeps what a level of twice as many cells finds
+COARSE_CELLS = 16
 
 
 @dataclass(frozen=True)
@@ -42,15 +44,17 @@ class GridPlan:
         return sdf(self.points(index.reshape(-1, 3))).reshape(self.node_shape)
 
 
-def coarse_stride_for(resolution: int) -> int:
-    """Largest power of two that leaves at least ``COARSE_CELLS`` coarse cells."""
+def coarse_stride_for(resolution: int, coarse_cells: int = COARSE_CELLS) -> int:
+    """Largest power of two that leaves at least ``coarse_cells`` coarse cells."""
     stride = 1
-    while resolution // (stride * 2) >= COARSE_CELLS:
+    while resolution // (stride * 2) >= coarse_cells:
         stride *= 2
     return stride
 
 
-def plan_grid(joints: np.ndarray, margin: float, resolution: int) -> GridPlan:
+def plan_grid(
+    joints: np.ndarray, margin: float, resolution: int, coarse_cells: int = COARSE_CELLS
+) -> GridPlan:
     """Box = bounding box of ``joints`` padded by ``margin``; ``resolution`` cells on its longest side.
 
     Each axis is rounded up to whole coarse cells by growing the box symmetrically.
@@ -58,7 +62,7 @@ def plan_grid(joints: np.ndarray, margin: float, resolution: int) -> GridPlan:
     lo = joints.min(axis=0).astype(np.float64) - margin
     hi = joints.max(axis=0).astype(np.float64) + margin
     extent = hi - lo
-    stride = coarse_stride_for(resolution)
+    stride = coarse_stride_for(resolution, coarse_cells)
     voxel = float(extent.max()) / resolution
     cells = np.maximum(np.ceil(extent / voxel / stride - 1e-9).astype(int), 1) * stride
     origin = (lo + hi) / 2 - cells * voxel / 2

@@ -43,7 +43,7 @@ def test_sparse_equals_dense_on_the_real_model(runtime: ModelRuntime, pose: str)
     field = sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz)  # as served
     sparse = extract_mesh(plan, field.values, field.cell_mask)
     dense = dense_mesh(plan, sdf)
-    assert field.queries < plan.node_count / 2  # at 96³ only one coarse level; bench/ measures 256³
+    assert field.queries < plan.node_count / 2  # at 96³ two coarse levels; bench/ measures 256³
     assert components(sparse) == components(dense)
     a = trimesh.Trimesh(sparse.vertices, sparse.faces)
     b = trimesh.Trimesh(dense.vertices, dense.faces)

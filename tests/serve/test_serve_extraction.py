@@ -15,6 +15,7 @@ import trimesh
 from fake_model import POSES
 
 from ngif_serve.api.settings import Settings
+from ngif_serve.engine import extraction
 from ngif_serve.engine.extraction import (
     CORNERS,
     ROLE_PHASES,
@@ -191,6 +192,39 @@ def test_phases_equal_every_corner_on_fields_that_keep_the_bound(seed: int) -> N
     meshed = _corner_nodes(crossed)
     np.testing.assert_array_equal(phased.values.reshape(-1)[meshed], whole.values.reshape(-1)[meshed])
     assert phased.queries < 0.95 * whole.queries
+
+
+@pytest.mark.parametrize("seed", [0, 2, 3])
+def test_a_coarser_top_level_keeps_the_specks_of_a_finer_one(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Eight cones of slope 2–5 (steeper than the band's bound) and radius 3–12 mm beside a sphere,
+    128³: the served 16-cell top level, with its wider band, crosses the same cells with the same
+    values as a 32-cell top level with the band's own bound, from fewer queries; with that bound
+    the 16-cell level loses specks (in these seeds; 9 of 12 lose none)."""
+    rng = np.random.default_rng(seed)
+    directions = rng.normal(size=(8, 3))
+    centres = directions / np.linalg.norm(directions, axis=1, keepdims=True) * rng.uniform(0.24, 0.36, (8, 1))
+    slopes, radii = rng.uniform(2.0, 5.0, 8), rng.uniform(0.003, 0.012, 8)
+
+    def sdf(p: np.ndarray) -> np.ndarray:
+        cones = slopes[None] * (np.linalg.norm(p[:, None] - centres[None], axis=-1) - radii[None])
+        return np.minimum(np.linalg.norm(p, axis=1) - 0.2, cones.min(axis=1)).astype(np.float32)
+
+    def sampled(coarse_cells: int) -> SampledField:
+        plan = plan_grid(np.array([[-0.3, -0.3, -0.3], [0.3, 0.3, 0.3]]), 0.1, 128, coarse_cells)
+        return sample_sdf(plan, sdf, settings.band_lipschitz, settings.fine_band_lipschitz)
+
+    settings = Settings()
+    served = sampled(16)
+    monkeypatch.setattr(extraction, "TOP_BAND_FACTOR", 1.0)
+    finer, plain = sampled(32), sampled(16)
+    crossed = _crossed_mask(finer)
+    np.testing.assert_array_equal(_crossed_mask(served), crossed)
+    meshed = _corner_nodes(crossed)
+    np.testing.assert_array_equal(served.values.reshape(-1)[meshed], finer.values.reshape(-1)[meshed])
+    assert served.queries < 0.8 * finer.queries
+    assert _crossed_mask(plain).sum() < crossed.sum()
 
 
 def test_a_settled_cell_never_changes_sign() -> None:
