@@ -3,13 +3,14 @@
 Prints, in one run: a fixed GEMM yardstick (to compare machines); then per device the SDF graph's
 points/s by chunk size (``--chunk-points``), as served (chunks side by side) and as one
 multi-threaded call; p50/p95 latency of ``POST /animate`` at 128³ and 256³ over the viewer
-presets (p50 also in yardsticks, each against the yardstick measured just before and after its
-requests; goal at 256³: ≤ 1.0) with the per-stage breakdown from
-``Server-Timing``; network queries against dense grids; the normal stage's share of a request;
-throughput at client concurrency 1, 2, 4 (``--throughput-requests 0``: none); a table of the
-devices side by side; and last, per viewer preset at 256³, the SDF queries against the fewest
-that give the mesh (``--dense``: taken from the dense grid, whose served mesh, cavities filled, is
-compared face for face).
+presets, then over one frame of each held-out test sequence (ngif_train's motion library, never
+trained on; ``--no-held-out``: presets only) (p50 and p95 also in yardsticks, each against the
+yardstick measured just before and after its requests; goals at 256³: p50 ≤ 1.0, p95 ≤ 1.5) with
+the per-stage breakdown from ``Server-Timing``; network queries against dense grids; the normal
+stage's share of a request; throughput at client concurrency 1, 2, 4 (``--throughput-requests
+0``: none); a table of the devices side by side; and last, per pose at 256³, the SDF queries
+against the fewest that give the mesh (``--dense``: taken from the dense grid, whose served mesh,
+cavities filled, is compared face for face).
 
     python bench/bench_serve.py                      # the fake model (tests/serve/fake_model.py)
     python bench/bench_serve.py --fake-mlp-width 256 # fake with ≈1 MFLOP/point of MLP per branch
@@ -49,6 +50,19 @@ from ngif_serve.engine.model_file import read_model
 from ngif_serve.engine.runtime import Body, GraphSession, ModelRuntime, load_runtime
 
 PRESETS = {name: pose.tolist() for name, pose in viewer_presets().items()}  # the poses timed
+HELD_OUT_FRAME = 4  # of each held-out sequence's 8: half way through its cycle
+
+
+def held_out_poses() -> dict[str, list[float]]:
+    """One frame of each held-out test sequence (ngif_train's motion library; never trained on),
+    or none where ngif_train is not installed."""
+    try:
+        from ngif_train.synth.motions import TEST_MOTIONS, motion_poses
+    except ImportError:
+        return {}
+    return {name.removeprefix("test_"): motion_poses(name)[HELD_OUT_FRAME].tolist() for name in TEST_MOTIONS}
+
+
 STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
 RESOLUTIONS = (128, 256)
 
@@ -57,18 +71,21 @@ def percentile(values: list[float], q: float) -> float:
     return float(np.percentile(values, q))
 
 
-def latency(port: int, resolution: int, repeats: int) -> tuple[float, Yardstick]:
-    """Print the latency figures at ``resolution``; return the p50 (s) and the yardstick it is read
-    against: the mean of one measured just before these requests and one just after (a shared
-    machine's load drifts within a run; the two are printed)."""
-    names = list(PRESETS)
+def latency(
+    port: int, resolution: int, repeats: int, poses: dict[str, list[float]], label: str
+) -> tuple[float, Yardstick]:
+    """Print the latency figures at ``resolution`` over ``repeats`` requests, ``poses`` cycled
+    (``label`` names them); return the p50 (s) and the yardstick it is read against: the mean of
+    one measured just before these requests and one just after (a shared machine's load drifts
+    within a run; the two are printed)."""
+    names = list(poses)
     before = measure_yardstick()
     stages: dict[str, list[float]] = {s: [] for s in STAGES}
     by_pose: dict[str, list[float]] = {name: [] for name in names}
     queries: dict[str, tuple[int, int, int]] = {}  # pose → grid, normals, dense tight box
     for i in range(repeats):
         name = names[i % len(names)]
-        reply = animate(port, PRESETS[name], resolution=resolution)
+        reply = animate(port, poses[name], resolution=resolution)
         assert reply.status == 200, reply.body[:300]
         for stage, ms in re.findall(r"(\w+);dur=([\d.]+)", reply.headers["server-timing"]):
             stages[stage].append(float(ms))
@@ -79,15 +96,15 @@ def latency(port: int, resolution: int, repeats: int) -> tuple[float, Yardstick]
     after = measure_yardstick()
     yardstick = Yardstick((before.seconds + after.seconds) / 2)
     total = stages["total"]
-    print(f"\n{resolution}³  ({repeats} requests, the viewer presets cycled)")
+    print(f"\n{resolution}³  ({repeats} requests, {label})")
     print(
         f"  yardstick {before.seconds:.2f} s before these requests, {after.seconds:.2f} s after: "
         f"read against their mean, {yardstick.seconds:.2f} s"
     )
-    p50 = percentile(total, 50)
+    p50, p95 = percentile(total, 50), percentile(total, 95)
     print(
-        f"  latency  p50 {p50:8.1f} ms   p95 {percentile(total, 95):8.1f} ms   "
-        f"(p50 {yardstick.times(p50 / 1e3)})"
+        f"  latency  p50 {p50:8.1f} ms   p95 {p95:8.1f} ms   "
+        f"(p50 {yardstick.times(p50 / 1e3)}, p95 {yardstick.times(p95 / 1e3)})"
     )
     print("  stages (p50 ms): " + "  ".join(f"{s} {statistics.median(stages[s]):.1f}" for s in STAGES[:-1]))
     share = [n / t for n, t in zip(stages["normals"], total, strict=True)]
@@ -96,7 +113,7 @@ def latency(port: int, resolution: int, repeats: int) -> tuple[float, Yardstick]
     print(f"  by pose: p50 ms, queries (grid + normals), fewer than dense tight box / {resolution}³ cube")
     for name, (grid, normals, dense) in queries.items():
         print(
-            f"    {name:15s} {statistics.median(by_pose[name]):8.1f} ms   {grid:9,} + {normals:7,}"
+            f"    {name:16s} {statistics.median(by_pose[name]):8.1f} ms   {grid:9,} + {normals:7,}"
             f"   {dense / grid:5.1f}× / {cube / grid:5.1f}×"
         )
     return p50 / 1e3, yardstick
@@ -133,15 +150,17 @@ def network_rate(model_path: Path, threads: int, device: str, chunks: list[int])
     return rates
 
 
-def minimum_queries(model: Path, device: str, resolution: int, dense: bool) -> None:
-    """Per viewer preset: the served band's SDF queries against the fewest that give its mesh (the
+def minimum_queries(
+    model: Path, device: str, resolution: int, dense: bool, poses: dict[str, list[float]]
+) -> None:
+    """Per pose: the served band's SDF queries against the fewest that give its mesh (the
     distinct corners of the cells it crosses); ``dense``: that minimum from the dense grid, whose
     mesh the band's must equal face for face."""
     settings = Settings()
     runtime = load_runtime(model, settings.threads, settings.chunk_points, backend=device)
     source = "the dense grid" if dense else "the served field"
     print(f"\n{resolution}³ queries against the minimum (goal ≤ 2×), the minimum from {source}:")
-    for name, pose in PRESETS.items():
+    for name, pose in poses.items():
         body = Body.of(pose, [0.0] * 10, [0.0] * 3)
         plan = plan_grid(runtime.joints(body), runtime.info.bounds_margin, resolution)
 
@@ -164,7 +183,8 @@ def minimum_queries(model: Path, device: str, resolution: int, dense: bool) -> N
             if not _same_mesh(band, full):  # e.g. a cavity's speck the band's bound did not reach
                 note += f", before the cavity fill {len(band.faces)} vs {len(full.faces)}"
         print(
-            f"    {name:8s} {field.queries:9,} queries  minimum {minimum:9,}  {field.queries / minimum:5.2f}×"
+            f"    {name:16s} {field.queries:9,} queries  minimum {minimum:9,}"
+            f"  {field.queries / minimum:5.2f}×"
             f"   per level {field.queries_per_level}{note}"
             f"   (every child's corners at once: {whole.queries / minimum:4.2f}×)"
         )
@@ -208,8 +228,8 @@ class DeviceRun:
     """One device's summary figures."""
 
     points_per_s: float  # the SDF graph as served, at the server's chunk size
-    p50_s: dict[int, float]  # resolution → p50 latency of POST /animate
-    yardsticks: dict[int, Yardstick]  # resolution → the yardstick measured around its requests
+    p50_s: dict[str, float]  # "128³ presets", "256³ held-out", … → p50 latency of POST /animate
+    yardsticks: dict[str, Yardstick]  # the same keys → the yardstick measured around its requests
 
 
 def run_device(device: str, model: Path, server_args: list[str], args: argparse.Namespace) -> DeviceRun:
@@ -226,23 +246,29 @@ def run_device(device: str, model: Path, server_args: list[str], args: argparse.
                 f"server: --max-inflight {args.max_inflight}"
                 + (f" --threads {args.threads}" if args.threads else "")
             )
-            measured = {r: latency(srv.port, r, args.repeats) for r in RESOLUTIONS}
+            measured = {
+                f"{r}³ presets": latency(srv.port, r, args.repeats, PRESETS, "the viewer presets cycled")
+                for r in RESOLUTIONS
+            }
+            for r in RESOLUTIONS if args.held_out else ():
+                label = f"one frame of each held-out sequence: {', '.join(args.held_out)}"
+                measured[f"{r}³ held-out"] = latency(srv.port, r, len(args.held_out), args.held_out, label)
             throughput(srv.port, args.throughput_resolution, args.throughput_requests)
         finally:
             srv.stop()
     return DeviceRun(
-        rates[chunk], {r: m[0] for r, m in measured.items()}, {r: m[1] for r, m in measured.items()}
+        rates[chunk], {k: m[0] for k, m in measured.items()}, {k: m[1] for k, m in measured.items()}
     )
 
 
 def summary(runs: dict[str, DeviceRun], yardstick: Yardstick) -> None:
     """The devices side by side, with the p50s in yardsticks (each against its own block's)."""
-    print(f"\ndevices side by side ({yardstick})")
-    head = "".join(f"   p50 {r}³ (ms, ×yd)" for r in RESOLUTIONS)
-    print(f"  {'device':10s} {'SDF pts/s':>12s}{head}")
+    print(f"\ndevices side by side ({yardstick}); p50 in ms and in yardsticks")
+    keys = list(next(iter(runs.values())).p50_s)
+    print(f"  {'device':10s} {'SDF pts/s':>12s}" + "".join(f" {k:>20s}" for k in keys))
     for device, run in runs.items():
         cells = "".join(
-            f"   {run.p50_s[r] * 1e3:8.0f} {run.yardsticks[r].ratio(run.p50_s[r]):6.2f}" for r in RESOLUTIONS
+            f" {run.p50_s[k] * 1e3:11.0f} {run.yardsticks[k].ratio(run.p50_s[k]):8.2f}" for k in keys
         )
         print(f"  {device:10s} {run.points_per_s:12,.0f}{cells}")
 
@@ -267,7 +293,9 @@ def main() -> None:
         action="store_true",
         help="minimum from the dense grid, with the mesh compared (slow at 256³)",
     )
+    p.add_argument("--no-held-out", action="store_true", help="the viewer presets only")
     args = p.parse_args()
+    args.held_out = {} if args.no_held_out else held_out_poses()
 
     yardstick = measure_yardstick()
     print(yardstick)
@@ -292,7 +320,7 @@ def main() -> None:
         if args.fine_band_lipschitz:
             server_args += ["--fine-band-lipschitz", args.fine_band_lipschitz]
         runs = {device: run_device(device, model, server_args, args) for device in args.devices}
-        minimum_queries(model, args.devices[0], 256, args.dense)
+        minimum_queries(model, args.devices[0], 256, args.dense, PRESETS | args.held_out)
     summary(runs, yardstick)
 
 
