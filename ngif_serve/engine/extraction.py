@@ -10,7 +10,8 @@ Level 0 refines and culls with a bound ``TOP_BAND_FACTOR`` times ``L``: a speck 
 ``(TOP_BAND_FACTOR − ½)·L`` (5 at ``L`` = 2), level 0 then keeps every child cell that a level 0
 at the children's stride would refine: such a child holds a point within ``L·d/2`` of zero (``d``
 its diagonal), which lies within ``d`` of the parent's nearest corner and within each corner's
-reach. It costs about 1 % more queries: the cells near the body refine under either bound.
+reach. It costs about 1 % more queries: the cells near the body refine under either bound. (Where
+level 0's children are the finest level, below 64³, the finest level's own bounds cull them.)
 At the finest level children are culled with ``fine_lipschitz`` (1 is exact for a true SDF) where
 the field is no steeper than ``steep_slope`` along every edge of the parent cell, and with
 ``max(L, fine_lipschitz)`` where it is: learned fields are no true distances and reach gradients
