@@ -50,21 +50,19 @@ from ngif_serve.engine.model_file import read_model
 from ngif_serve.engine.runtime import Body, GraphSession, ModelRuntime, load_runtime
 
 PRESETS = {name: pose.tolist() for name, pose in viewer_presets().items()}  # the poses timed
-HELD_OUT_FRAME = 4  # of each held-out sequence's 8: half way through its cycle
+STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
+RESOLUTIONS = (128, 256)
 
 
 def held_out_poses() -> dict[str, list[float]]:
-    """One frame of each held-out test sequence (ngif_train's motion library; never trained on),
-    or none where ngif_train is not installed."""
+    """The middle frame of each held-out test sequence (ngif_train's motion library; never trained
+    on), or none where ngif_train is not installed."""
     try:
         from ngif_train.synth.motions import TEST_MOTIONS, motion_poses
     except ImportError:
         return {}
-    return {name.removeprefix("test_"): motion_poses(name)[HELD_OUT_FRAME].tolist() for name in TEST_MOTIONS}
-
-
-STAGES = ("queue", "joints", "grid", "grid_net", "mc", "normals", "glb", "total")
-RESOLUTIONS = (128, 256)
+    frames = {name.removeprefix("test_"): motion_poses(name) for name in TEST_MOTIONS}
+    return {name: poses[len(poses) // 2].tolist() for name, poses in frames.items()}
 
 
 def percentile(values: list[float], q: float) -> float:
